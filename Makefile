@@ -1,0 +1,39 @@
+# One way to set up and run everything: the README, CI (.ci/run) and every issue use these targets.
+# `make demo` and `make test` create .venv on first use and reinstall when a pyproject or the
+# constraints change.
+
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PROJECTS := shared_proto phone_sdk vehicle_sdk training
+PYTEST_ARGS ?=
+
+.PHONY: setup demo test test-fast proto vectors bench clean
+
+$(STAMP): constraints.txt requirements-dev.txt $(foreach p,$(PROJECTS),$(p)/pyproject.toml)
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check --upgrade "pip>=24"
+	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt \
+		-e "./shared_proto[codegen]" -e ./phone_sdk -e ./vehicle_sdk -e ./training -r requirements-dev.txt
+	touch $@
+
+setup: $(STAMP)
+
+demo: setup
+	$(PY) examples/pairing_demo.py
+
+test: setup
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+test-fast: setup
+	$(PY) -m pytest -m "not slow" $(PYTEST_ARGS)
+
+proto: setup
+	$(PY) -m shared_proto.codegen
+
+vectors: setup
+	$(PY) -m shared_proto.vectors check
+
+clean:
+	rm -rf $(VENV)
