@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+import cv2
+
+from vehicle_sdk.perception.flow import (
+    DenseFlow,
+    DisFlowOptions,
+    FlowBackend,
+    FlowError,
+    mean_flow_per_label,
+    resize_to_working,
+)
+
+
+def _texture(height: int = 120, width: int = 160, seed: int = 0) -> np.ndarray:
+    noise = np.random.default_rng(seed).uniform(0, 255, (height, width)).astype(np.float32)
+    return cv2.GaussianBlur(noise, (0, 0), 2.0).clip(0, 255).astype(np.uint8)
+
+
+def _shift(image: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    matrix = np.float32([[1, 0, dx], [0, 1, dy]])
+    return cv2.warpAffine(image, matrix, image.shape[::-1], borderMode=cv2.BORDER_REFLECT)
+
+
+@pytest.mark.parametrize("preset", ["ultrafast", "fast", "medium"])
+def test_a_known_translation_is_recovered_in_pixels_per_frame(preset: str) -> None:
+    prev = _texture()
+    flow = DenseFlow(DisFlowOptions(preset=preset)).compute(prev, _shift(prev, 3.0, -2.0))
+    assert flow.shape == (120, 160, 2) and flow.dtype == np.float32
+    interior = flow[20:-20, 20:-20].reshape(-1, 2)
+    np.testing.assert_allclose(np.median(interior, axis=0), [3.0, -2.0], atol=0.3)
+
+
+def test_identical_frames_give_zero_flow_and_bgr_is_accepted() -> None:
+    gray = _texture()
+    bgr = cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
+    flow = DenseFlow().compute(bgr, bgr)
+    assert np.abs(flow).max() < 0.05
+
+
+def test_dense_flow_satisfies_the_backend_protocol() -> None:
+    assert isinstance(DenseFlow(), FlowBackend)
+
+
+def test_mismatched_or_non_uint8_frames_raise_a_typed_error() -> None:
+    flow = DenseFlow()
+    with pytest.raises(FlowError):
+        flow.compute(_texture(), _texture(100, 160))
+    with pytest.raises(FlowError):
+        flow.compute(_texture().astype(np.float32), _texture().astype(np.float32))
+    with pytest.raises(ValueError):
+        DenseFlow(DisFlowOptions(preset="warp"))  # type: ignore[arg-type]
+
+
+def test_tiny_frames_give_a_zero_field() -> None:
+    tiny = np.zeros((4, 6), np.uint8)
+    assert DenseFlow().compute(tiny, tiny).shape == (4, 6, 2)
+
+
+def test_resize_to_working_gives_the_default_691x389() -> None:
+    assert resize_to_working(np.zeros((432, 768, 3), np.uint8)).shape == (389, 691, 3)
+
+
+def test_mean_flow_per_label_averages_and_ignores_negative_labels() -> None:
+    flow = np.zeros((2, 3, 2), np.float32)
+    flow[..., 0] = [[1, 3, 9], [0, 0, 0]]
+    flow[..., 1] = [[2, 2, 9], [4, 4, 4]]
+    labels = np.array([[0, 0, -1], [1, 1, 1]])
+    means = mean_flow_per_label(flow, labels, 3)
+    np.testing.assert_allclose(means, [[2, 2], [0, 4], [0, 0]])

@@ -1,0 +1,127 @@
+"""Dense optical flow between consecutive grey frames (DESIGN.md: "dense flow", OpenCV DIS).
+
+The flow field answers "where did the pixel at (x, y) of the previous frame go": ``flow[y, x] = (dx, dy)``
+in pixels per frame, so ``prev[y, x] ≈ gray[y + dy, x + dx]``. Every backend takes and returns the same
+arrays, so the temporal superpixels and the simulator's baselines never see which one ran.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import cv2
+import numpy as np
+
+WORKING_SIZE_PX: tuple[int, int] = (691, 389)
+"""(width, height) the vehicle SDK works at by default: the paper's frames scaled to 691 px wide."""
+
+DisPreset = Literal["ultrafast", "fast", "medium"]
+
+_DIS_PRESETS: dict[str, int] = {
+    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+
+
+class FlowError(ValueError):
+    """The two frames cannot be compared (shape, dtype or channel mismatch)."""
+
+
+@runtime_checkable
+class FlowBackend(Protocol):
+    """Anything that turns two grey frames into a dense flow field."""
+
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
+        """Flow from ``prev_gray`` to ``gray``.
+
+        Args:
+            prev_gray: uint8 [H, W], the earlier frame.
+            gray: uint8 [H, W], the later frame, same shape.
+
+        Returns:
+            float32 [H, W, 2]: (dx, dy) in pixels per frame at each pixel of ``prev_gray``.
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class DisFlowOptions:
+    """Settings of :class:`DenseFlow`.
+
+    ``preset`` trades speed for accuracy (measured on a 691x389 frame, one thread: ultrafast 3–5 ms and
+    0.34 px endpoint error, fast 7.7 ms and 0.26 px, medium ~40 ms and 0.17 px; see shared notes/vision.md).
+    """
+
+    preset: DisPreset = "ultrafast"
+    use_spatial_propagation: bool = True
+
+
+def as_gray(frame: np.ndarray) -> np.ndarray:
+    """uint8 [H, W] grey image from a uint8 [H, W] grey or [H, W, 3] BGR frame."""
+    if frame.dtype != np.uint8:
+        raise FlowError(f"frames must be uint8, got {frame.dtype}")
+    if frame.ndim == 2:
+        return frame
+    if frame.ndim == 3 and frame.shape[2] == 3:
+        return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    raise FlowError(f"expected [H, W] or [H, W, 3], got shape {frame.shape}")
+
+
+class DenseFlow:
+    """OpenCV DIS optical flow (Kroeger et al. 2016), the SDK's default :class:`FlowBackend`.
+
+    Holds one ``cv2.DISOpticalFlow`` instance; each :meth:`compute` call is independent of the last
+    (no warm start), so the result depends only on the two frames given.
+    """
+
+    def __init__(self, options: DisFlowOptions | None = None) -> None:
+        self.options = options or DisFlowOptions()
+        if self.options.preset not in _DIS_PRESETS:
+            raise ValueError(f"unknown DIS preset {self.options.preset!r}; choose from {sorted(_DIS_PRESETS)}")
+        self._dis = cv2.DISOpticalFlow_create(_DIS_PRESETS[self.options.preset])
+        self._dis.setUseSpatialPropagation(self.options.use_spatial_propagation)
+
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
+        """Flow from ``prev_gray`` to ``gray``: float32 [H, W, 2], (dx, dy) pixels per frame.
+
+        Both inputs are uint8 [H, W] (a [H, W, 3] BGR frame is converted to grey). Frames smaller than
+        DIS's patch size (8 px) give a zero field rather than an OpenCV assertion.
+        """
+        prev_gray, gray = as_gray(prev_gray), as_gray(gray)
+        if prev_gray.shape != gray.shape:
+            raise FlowError(f"frame shapes differ: {prev_gray.shape} vs {gray.shape}")
+        height, width = gray.shape
+        if height < 8 or width < 8:
+            return np.zeros((height, width, 2), np.float32)
+        flow = self._dis.calc(np.ascontiguousarray(prev_gray), np.ascontiguousarray(gray), None)
+        return flow.astype(np.float32, copy=False)
+
+
+def resize_to_working(frame: np.ndarray, size_px: tuple[int, int] = WORKING_SIZE_PX) -> np.ndarray:
+    """``frame`` resized to ``size_px`` = (width, height) with area interpolation (no-op when already there)."""
+    width, height = size_px
+    if frame.shape[1] == width and frame.shape[0] == height:
+        return frame
+    return cv2.resize(frame, (width, height), interpolation=cv2.INTER_AREA)
+
+
+def mean_flow_per_label(flow: np.ndarray, labels: np.ndarray, n_labels: int) -> np.ndarray:
+    """Mean (dx, dy) of ``flow`` over each label.
+
+    Args:
+        flow: float32 [H, W, 2] pixels per frame.
+        labels: int [H, W], values in [0, n_labels) or negative for "no label" (ignored).
+        n_labels: number of labels.
+
+    Returns:
+        float32 [n_labels, 2]; a label with no pixels gets (0, 0).
+    """
+    valid = labels >= 0
+    flat = labels[valid].ravel()
+    counts = np.bincount(flat, minlength=n_labels)[:n_labels]
+    sums_x = np.bincount(flat, weights=flow[..., 0][valid].ravel(), minlength=n_labels)[:n_labels]
+    sums_y = np.bincount(flat, weights=flow[..., 1][valid].ravel(), minlength=n_labels)[:n_labels]
+    safe = np.maximum(counts, 1)
+    return np.stack([sums_x / safe, sums_y / safe], axis=1).astype(np.float32)
