@@ -1,0 +1,37 @@
+import json
+
+import pytest
+
+from vehicle_sdk.matching import Decision
+from vehicle_sdk.results import ResultsFormatError, WindowResult, read_results, write_results
+
+
+def _result(**overrides) -> WindowResult:
+    fields = dict(
+        device="phone_0", window_start_frame=20, window_end_frame=169, decision=Decision.MATCH, track_id=3,
+        box_px=(10.0, 20.0, 30.0, 80.0), confidence=0.9, distances={3: 0.2, 5: 1.1},
+    )
+    fields.update(overrides)
+    return WindowResult(**fields)
+
+
+def test_lines_round_trip_in_the_design_format(tmp_path) -> None:
+    path = tmp_path / "results.jsonl"
+    results = [_result(), _result(decision=Decision.NOT_VISIBLE, track_id=None, box_px=None, distances={})]
+    assert write_results(path, results) == 2
+    first = json.loads(path.read_text().splitlines()[0])
+    assert set(first) == {"device", "window_start_frame", "window_end_frame", "decision", "track_id", "box", "confidence", "distances"}
+    assert first["distances"] == {"3": 0.2, "5": 1.1}
+    assert read_results(path) == results
+
+
+@pytest.mark.parametrize(
+    "line",
+    ["not json", "{}", '{"device": "a", "window_start_frame": 0, "window_end_frame": 1, "decision": "maybe", '
+     '"track_id": 1, "box": null, "confidence": 0.5, "distances": {}}'],
+)
+def test_bad_lines_are_named_with_their_number(tmp_path, line) -> None:
+    path = tmp_path / "results.jsonl"
+    path.write_text(json.dumps(_result().to_json()) + "\n" + line + "\n")
+    with pytest.raises(ResultsFormatError, match=":2:"):
+        read_results(path)

@@ -1,0 +1,101 @@
+"""The offline results format of DESIGN.md: one JSON object a line, one line per device per window."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping
+
+from vehicle_sdk.matching.decisions import Decision
+
+
+class ResultsFormatError(ValueError):
+    """A results line does not follow the format; says which line and why."""
+
+
+@dataclass(frozen=True)
+class WindowResult:
+    """The decision for one device in one window.
+
+    Attributes:
+        device: stem of ``imu/<device>.csv``.
+        window_start_frame: 0-based index into frames.csv of the window's first frame.
+        window_end_frame: the window's last frame (start + window length − 1).
+        decision: the window's decision.
+        track_id: the nearest candidate (also when the decision is not MATCH), ``None`` if there
+            was no candidate.
+        box_px: ``(x, y, w, h)`` of that track at ``window_end_frame``, pixels, or ``None``.
+        confidence: probability that ``track_id`` carries the phone, [0, 1].
+        distances: embedding distance of every candidate track in the window.
+    """
+
+    device: str
+    window_start_frame: int
+    window_end_frame: int
+    decision: Decision
+    track_id: int | None
+    box_px: tuple[float, float, float, float] | None
+    confidence: float
+    distances: Mapping[int, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """The line's JSON object, keys as DESIGN.md names them."""
+        return {
+            "device": self.device,
+            "window_start_frame": self.window_start_frame,
+            "window_end_frame": self.window_end_frame,
+            "decision": self.decision.value,
+            "track_id": self.track_id,
+            "box": list(self.box_px) if self.box_px is not None else None,
+            "confidence": self.confidence,
+            "distances": {str(track): distance for track, distance in self.distances.items()},
+        }
+
+    @classmethod
+    def from_json(cls, document: Mapping) -> "WindowResult":
+        """Parse one line's object; :class:`ResultsFormatError` if it does not fit the format."""
+        try:
+            box = document["box"]
+            result = cls(
+                device=str(document["device"]),
+                window_start_frame=int(document["window_start_frame"]),
+                window_end_frame=int(document["window_end_frame"]),
+                decision=Decision(document["decision"]),
+                track_id=None if document["track_id"] is None else int(document["track_id"]),
+                box_px=None if box is None else tuple(float(v) for v in box),
+                confidence=float(document["confidence"]),
+                distances={int(track): float(d) for track, d in document["distances"].items()},
+            )
+        except (KeyError, TypeError, ValueError, AttributeError) as error:
+            raise ResultsFormatError(f"not a results line: {error!r}") from error
+        if result.box_px is not None and len(result.box_px) != 4:
+            raise ResultsFormatError("box must be [x, y, w, h]")
+        if result.window_end_frame < result.window_start_frame or not math.isfinite(result.confidence):
+            raise ResultsFormatError("window end before start, or confidence not finite")
+        return result
+
+
+def write_results(path: Path, results: Iterable[WindowResult]) -> int:
+    """Write ``results`` as JSON lines; returns how many lines were written."""
+    count = 0
+    with Path(path).open("w") as stream:
+        for result in results:
+            stream.write(json.dumps(result.to_json(), separators=(",", ":")) + "\n")
+            count += 1
+    return count
+
+
+def read_results(path: Path) -> list[WindowResult]:
+    """Read a results file; :class:`ResultsFormatError` names the first bad line."""
+    results = []
+    with Path(path).open() as stream:
+        for number, line in enumerate(stream, start=1):
+            if not line.strip():
+                continue
+            try:
+                results.append(WindowResult.from_json(json.loads(line)))
+            except (json.JSONDecodeError, ResultsFormatError) as error:
+                raise ResultsFormatError(f"{path}:{number}: {error}") from error
+    return results
