@@ -1,0 +1,38 @@
+import torch
+
+from training.config import EncoderConfig
+from training.models import ImuEncoder, VisualEncoder, embedding_distance
+
+SMALL = EncoderConfig(hidden_size=8, imu_conv_channels=4)
+
+
+def test_imu_encoder_maps_three_samples_per_frame_to_one_step():
+    out = ImuEncoder(SMALL)(torch.randn(3, 90, 6))
+    assert out.shape == (3, 30, 8)
+
+
+def test_visual_encoder_sums_branches_with_alpha_and_beta():
+    torch.manual_seed(0)
+    encoder = VisualEncoder(EncoderConfig(hidden_size=8, alpha=0.5, beta=0.0))
+    flow, shoulders, box = torch.randn(2, 30, 2), torch.randn(2, 30, 4), torch.randn(2, 30, 2)
+    out = encoder(flow, shoulders, box)
+    assert out.shape == (2, 30, 8)
+    torch.testing.assert_close(out, encoder(flow, shoulders, torch.randn(2, 30, 2)))
+    of, _ = encoder.flow_lstm(flow)
+    pose, _ = encoder.pose_lstm(shoulders)
+    torch.testing.assert_close(out, of + 0.5 * pose)
+
+
+def test_branches_have_separate_weights():
+    encoder = VisualEncoder(SMALL)
+    assert encoder.flow_lstm.weight_ih_l0 is not encoder.box_lstm.weight_ih_l0
+    assert encoder.pose_lstm.weight_ih_l0.shape[1] == 4
+
+
+def test_distance_is_rms_over_steps():
+    a = torch.zeros(1, 4, 3)
+    b = torch.zeros(1, 4, 3)
+    b[0, :, 0] = 2.0
+    torch.testing.assert_close(embedding_distance(a, b), torch.tensor([2.0]))
+    b[0, 2:, 0] = 0.0
+    torch.testing.assert_close(embedding_distance(a, b), torch.tensor([2.0**0.5]))

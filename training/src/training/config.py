@@ -1,0 +1,92 @@
+"""Frozen settings for windows, encoders and training (the paper's values as defaults).
+
+Every value that the runtime must reproduce (window, rates, alpha, beta, kappa, sizes) is written
+into the model card by :mod:`training.model_card`, so the vehicle SDK never hard-codes them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    """How recordings are cut into windows.
+
+    Attributes:
+        frames: window length T in video frames (150 = 5 s at 30 fps in the paper).
+        stride_frames: step between window starts, in frames.
+        fps: video frame rate, frames per second.
+        imu_rate_hz: rate of the phone's filtered IMU series, Hz.
+        imu_samples_per_frame: IMU samples per video frame inside a window (T' = 3 T).
+        clock_margin_s: extra IMU kept on either side of a window, seconds, so that clock-offset
+            augmentation can shift the IMU against the video without inventing samples.
+        low_motion_std_mps2: a window whose target acceleration magnitude has a standard deviation
+            below this (m/s²) is "insufficient motion" and excluded from accuracy.
+    """
+
+    frames: int = 150
+    stride_frames: int = 20
+    fps: float = 30.0
+    imu_rate_hz: float = 100.0
+    imu_samples_per_frame: int = 3
+    clock_margin_s: float = 0.1
+    low_motion_std_mps2: float = 0.02
+
+    @property
+    def imu_samples(self) -> int:
+        """IMU samples per window, T' = 3 T (450 for 150 frames)."""
+        return self.frames * self.imu_samples_per_frame
+
+    @property
+    def duration_s(self) -> float:
+        """Window duration in seconds."""
+        return self.frames / self.fps
+
+    @property
+    def margin_samples(self) -> int:
+        """IMU samples kept on each side of the window for clock-offset augmentation."""
+        return int(round(self.clock_margin_s * self.imu_samples / self.duration_s))
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """Sizes and branch weights of the two encoders.
+
+    Attributes:
+        hidden_size: LSTM hidden width H; the embedding is the hidden state at every step, [T, H].
+        imu_conv_channels: output channels of the IMU Conv1D (kernel = stride = 3 maps 450 to 150 steps).
+        alpha: weight of the shoulder-keypoint branch f_Pose (0.5 in the paper).
+        beta: weight of the box-size branch f_Box (0.2 in the paper).
+    """
+
+    hidden_size: int = 64
+    imu_conv_channels: int = 32
+    alpha: float = 0.5
+    beta: float = 0.2
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings.
+
+    Attributes:
+        margin_kappa: triplet margin κ, in embedding distance units.
+        positive_weight: weight of the positive-pair L2 term beside the triplet term.
+        epochs: passes over the training samples.
+        batch_size: samples (target + one positive TSP + one negative TSP) per step.
+        learning_rate: Adam learning rate.
+        seed: seed for sampling, augmentation and initialisation.
+        threads: torch CPU threads (the machine is shared: keep this at 1 or 2).
+        hard_negatives: pick, of the other people in the window, the one whose mean embedding is
+            nearest (instead of a random one); off by default as in the paper.
+    """
+
+    margin_kappa: float = 1.0
+    positive_weight: float = 0.1
+    epochs: int = 30
+    batch_size: int = 64
+    learning_rate: float = 2e-3
+    seed: int = 0
+    threads: int = 2
+    hard_negatives: bool = False

@@ -1,0 +1,118 @@
+"""Embedding every sample and candidate of a window set, by torch or by the exported ONNX files.
+
+Both back-ends take the same normalised numpy inputs and return numpy embeddings [B, T, H], so the
+evaluation (and the fp32 / int8 parity check) runs one code path over either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from training.models import ImuEncoder, VisualEncoder, embedding_distance
+from training.normalisation import Normalisation
+from training.windows import WindowSet
+
+
+class Encoders(Protocol):
+    """The two encoders as functions over normalised numpy arrays."""
+
+    def imu(self, imu: np.ndarray) -> np.ndarray:
+        """[B, 3 T, 6] -> [B, T, H]."""
+        ...
+
+    def visual(self, flow: np.ndarray, shoulders: np.ndarray, box_size: np.ndarray) -> np.ndarray:
+        """[B, T, 2], [B, T, 4], [B, T, 2] -> [B, T, H]."""
+        ...
+
+
+@dataclass
+class TorchEncoders:
+    """The training modules in eval mode, run without gradients."""
+
+    imu_encoder: ImuEncoder
+    visual_encoder: VisualEncoder
+
+    def imu(self, imu: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return self.imu_encoder.eval()(torch.from_numpy(imu)).numpy()
+
+    def visual(self, flow: np.ndarray, shoulders: np.ndarray, box_size: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            out = self.visual_encoder.eval()(torch.from_numpy(flow), torch.from_numpy(shoulders), torch.from_numpy(box_size))
+            return out.numpy()
+
+
+class OnnxEncoders:
+    """The exported ``imu_encoder`` and ``visual_encoder`` files on onnxruntime's CPU provider."""
+
+    def __init__(self, imu_path: Path, visual_path: Path, threads: int = 1) -> None:
+        import onnxruntime as ort
+
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        providers = ["CPUExecutionProvider"]
+        self._imu = ort.InferenceSession(str(imu_path), options, providers=providers)
+        self._visual = ort.InferenceSession(str(visual_path), options, providers=providers)
+
+    def imu(self, imu: np.ndarray) -> np.ndarray:
+        return self._imu.run(None, {"imu": imu})[0]
+
+    def visual(self, flow: np.ndarray, shoulders: np.ndarray, box_size: np.ndarray) -> np.ndarray:
+        return self._visual.run(None, {"flow": flow, "shoulders": shoulders, "box_size": box_size})[0]
+
+
+@dataclass(frozen=True)
+class WindowEmbeddings:
+    """``imu`` [Q, T, H] per sample; ``track`` [P, T, H] per track, averaged over its superpixels."""
+
+    imu: np.ndarray
+    track: np.ndarray
+
+
+def embed_windows(
+    encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256
+) -> WindowEmbeddings:
+    """Embed every sample's IMU (no clock shift) and every track (mean over its superpixels)."""
+    imu_scale = np.asarray(normalisation.imu, np.float32)
+    imu_parts = [
+        encoders.imu((windows.imu[start : start + chunk, windows.margin_samples : windows.margin_samples + 3 * windows.frames] / imu_scale).astype(np.float32))
+        for start in range(0, windows.sample_count, chunk)
+    ]
+    flow_scale = np.asarray(normalisation.flow_px, np.float32)
+    shoulder_scale = np.asarray(normalisation.shoulders_px, np.float32)
+    box_scale = np.asarray(normalisation.box_size_px, np.float32)
+    rows = windows.flow_px.shape[0]
+    superpixel_parts = []
+    for start in range(0, rows, chunk):
+        owner = windows.superpixel_track[start : start + chunk]
+        superpixel_parts.append(
+            encoders.visual(
+                (windows.flow_px[start : start + chunk] / flow_scale).astype(np.float32),
+                (windows.shoulders_px[owner] / shoulder_scale).astype(np.float32),
+                (windows.box_size_px[owner] / box_scale).astype(np.float32),
+            )
+        )
+    hidden = imu_parts[0].shape[-1] if imu_parts else (superpixel_parts[0].shape[-1] if superpixel_parts else 0)
+    per_superpixel = np.concatenate(superpixel_parts) if superpixel_parts else np.zeros((0, windows.frames, hidden), np.float32)
+    tracks = windows.shoulders_px.shape[0]
+    sums = np.zeros((tracks, windows.frames, per_superpixel.shape[-1]), np.float64)
+    np.add.at(sums, windows.superpixel_track, per_superpixel)
+    counts = np.maximum(windows.track_superpixels[:, 1], 1)[:, None, None]
+    imu = np.concatenate(imu_parts) if imu_parts else np.zeros((0, windows.frames, per_superpixel.shape[-1]), np.float32)
+    return WindowEmbeddings(imu=imu, track=(sums / counts).astype(np.float32))
+
+
+def candidate_distances(windows: WindowSet, embeddings: WindowEmbeddings) -> list[np.ndarray]:
+    """Per sample, the distance from its IMU embedding to each candidate's embedding, [N] each."""
+    return [
+        embedding_distance(
+            torch.from_numpy(embeddings.imu[q][None]), torch.from_numpy(embeddings.track[windows.candidate_tracks(q)])
+        ).numpy()
+        for q in range(windows.sample_count)
+    ]

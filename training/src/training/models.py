@@ -1,0 +1,64 @@
+"""The paper's two encoders (Sun, Weng and Kitani, IROS 2020, section III-C).
+
+Both map a window to the LSTM hidden state at every step, [B, T, H]: the paper uses "the hidden
+state from the LSTM at each timestep as the final output embedding". The IMU branch's Conv1D has
+kernel = stride = 3, so the 3 T IMU samples become T steps, aligned with the T video frames.
+Embeddings are compared with :func:`embedding_distance`.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from training.config import EncoderConfig
+
+
+class ImuEncoder(nn.Module):
+    """f_IMU: Conv1D (to the visual step count and width) then LSTM.
+
+    Input ``imu`` [B, 3 T, 6], the normalised (a_x, a_y, a_z, ω_x, ω_y, ω_z) window;
+    output [B, T, H].
+    """
+
+    def __init__(self, config: EncoderConfig = EncoderConfig(), samples_per_step: int = 3) -> None:
+        super().__init__()
+        self.conv = nn.Conv1d(6, config.imu_conv_channels, kernel_size=samples_per_step, stride=samples_per_step)
+        self.lstm = nn.LSTM(config.imu_conv_channels, config.hidden_size, batch_first=True)
+
+    def forward(self, imu: torch.Tensor) -> torch.Tensor:
+        steps = torch.relu(self.conv(imu.transpose(1, 2))).transpose(1, 2)
+        hidden, _ = self.lstm(steps)
+        return hidden
+
+
+class VisualEncoder(nn.Module):
+    """H_VIS = f_OF(v) + α f_Pose(k) + β f_Box(b), three LSTMs with separate weights.
+
+    Inputs, one row per temporal superpixel (its person's ``k`` and ``b`` repeated), all normalised:
+    ``flow`` [B, T, 2] mean flow of one superpixel, ``shoulders`` [B, T, 4] shoulders relative to
+    the box centre, ``box_size`` [B, T, 2] box height and width. Output [B, T, H].
+    """
+
+    def __init__(self, config: EncoderConfig = EncoderConfig()) -> None:
+        super().__init__()
+        self.alpha = config.alpha
+        self.beta = config.beta
+        self.flow_lstm = nn.LSTM(2, config.hidden_size, batch_first=True)
+        self.pose_lstm = nn.LSTM(4, config.hidden_size, batch_first=True)
+        self.box_lstm = nn.LSTM(2, config.hidden_size, batch_first=True)
+
+    def forward(self, flow: torch.Tensor, shoulders: torch.Tensor, box_size: torch.Tensor) -> torch.Tensor:
+        of, _ = self.flow_lstm(flow)
+        pose, _ = self.pose_lstm(shoulders)
+        box, _ = self.box_lstm(box_size)
+        return of + self.alpha * pose + self.beta * box
+
+
+def embedding_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Distance between embeddings [..., T, H]: the root mean over steps of the squared L2 gap.
+
+    The mean over steps (rather than a sum) keeps the margin κ meaningful across window lengths.
+    Returns [...].
+    """
+    return torch.sqrt(((a - b) ** 2).sum(dim=-1).mean(dim=-1) + 1e-12)

@@ -1,0 +1,238 @@
+"""The training loop: triplet batches, validation every epoch, best checkpoint, training curve.
+
+The checkpoint (``best.pt``) holds both encoders' weights with every setting needed to rebuild
+and export them; ``history.json`` and ``training_curve.png`` sit beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from training.augment import AugmentConfig
+from training.config import EncoderConfig, TrainConfig, WindowConfig
+from training.embedding import TorchEncoders, candidate_distances, embed_windows
+from training.evaluation import AccuracyTable, score
+from training.losses import triplet_with_positive_l2
+from training.models import ImuEncoder, VisualEncoder
+from training.normalisation import Normalisation
+from training.triplets import TripletSampler
+from training.windows import WindowSet
+
+CHECKPOINT_NAME = "best.pt"
+
+
+@dataclass
+class EpochRecord:
+    """One epoch's means: training loss parts and validation accuracy."""
+
+    epoch: int
+    loss: float
+    triplet: float
+    positive: float
+    active_fraction: float
+    val_pooled: float | None
+    val_mean_2_to_5: float | None
+    seconds: float
+
+
+@dataclass
+class TrainResult:
+    """Where the run wrote its files and how it went."""
+
+    checkpoint: Path
+    best_epoch: int
+    best_val: AccuracyTable
+    history: list[EpochRecord] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+@dataclass
+class Checkpoint:
+    """Encoders plus everything needed to rebuild, evaluate and export them."""
+
+    imu_encoder: ImuEncoder
+    visual_encoder: VisualEncoder
+    window: WindowConfig
+    encoder: EncoderConfig
+    train: TrainConfig
+    normalisation: Normalisation
+    extra: dict[str, object]
+
+    def save(self, path: Path) -> None:
+        torch.save(
+            {
+                "imu_encoder": self.imu_encoder.state_dict(),
+                "visual_encoder": self.visual_encoder.state_dict(),
+                "window": asdict(self.window),
+                "encoder": asdict(self.encoder),
+                "train": asdict(self.train),
+                "normalisation": self.normalisation.to_json(),
+                "extra": self.extra,
+            },
+            path,
+        )
+
+    @classmethod
+    def load(cls, path: Path) -> Checkpoint:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+        window = WindowConfig(**data["window"])
+        encoder = EncoderConfig(**data["encoder"])
+        imu_encoder = ImuEncoder(encoder, window.imu_samples_per_frame)
+        imu_encoder.load_state_dict(data["imu_encoder"])
+        visual_encoder = VisualEncoder(encoder)
+        visual_encoder.load_state_dict(data["visual_encoder"])
+        return cls(
+            imu_encoder=imu_encoder.eval(),
+            visual_encoder=visual_encoder.eval(),
+            window=window,
+            encoder=encoder,
+            train=TrainConfig(**data["train"]),
+            normalisation=Normalisation.from_json(data["normalisation"]),
+            extra=data["extra"],
+        )
+
+
+def evaluate_torch(
+    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation
+) -> AccuracyTable:
+    """Accuracy table of the torch encoders on a window set."""
+    embeddings = embed_windows(TorchEncoders(imu_encoder, visual_encoder), windows, normalisation)
+    return score(windows, candidate_distances(windows, embeddings))
+
+
+def _hard_negative_picker(
+    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation
+):
+    """Nearest non-target candidate per sample, from embeddings frozen at the start of the epoch."""
+    embeddings = embed_windows(TorchEncoders(imu_encoder, visual_encoder), windows, normalisation)
+    distances = candidate_distances(windows, embeddings)
+    nearest = np.full(windows.sample_count, -1, dtype=np.int64)
+    for q, d in enumerate(distances):
+        candidates = windows.candidate_tracks(q)
+        others = candidates != windows.sample_target_track[q]
+        if others.any():
+            nearest[q] = candidates[others][int(np.argmin(d[others]))]
+    imu_encoder.train()
+    visual_encoder.train()
+    return lambda samples: nearest[samples]
+
+
+def train(
+    train_windows: WindowSet,
+    val_windows: WindowSet,
+    out_dir: Path,
+    window: WindowConfig = WindowConfig(),
+    encoder: EncoderConfig = EncoderConfig(),
+    config: TrainConfig = TrainConfig(),
+    augment: AugmentConfig = AugmentConfig(),
+    extra: dict[str, object] | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train both encoders; keep the epoch with the best validation accuracy.
+
+    The validation figure is the pooled accuracy over samples with two or more candidates (the
+    mean over N columns is too noisy on a small validation split). Writes ``best.pt``,
+    ``history.json`` and ``training_curve.png`` into ``out_dir``.
+
+    Raises:
+        ValueError: when the training windows hold no sample that can form a triplet.
+    """
+    torch.set_num_threads(config.threads)
+    torch.manual_seed(config.seed)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    normalisation = Normalisation.fit(train_windows)
+    imu_encoder = ImuEncoder(encoder, window.imu_samples_per_frame)
+    visual_encoder = VisualEncoder(encoder)
+    parameters = list(imu_encoder.parameters()) + list(visual_encoder.parameters())
+    optimiser = torch.optim.Adam(parameters, lr=config.learning_rate)
+    sampler = TripletSampler(train_windows, normalisation, augment, window, config.seed)
+    if len(sampler) == 0:
+        raise ValueError("no training sample has enough motion and two or more candidates")
+    steps_per_epoch = -(-len(sampler) // config.batch_size)
+    scheduler = torch.optim.lr_scheduler.OneCycleLR(
+        optimiser, max_lr=config.learning_rate, total_steps=config.epochs * steps_per_epoch
+    )
+    checkpoint_path = out_dir / CHECKPOINT_NAME
+    history: list[EpochRecord] = []
+    best_epoch, best_value, best_table = -1, -1.0, AccuracyTable()
+    started = time.monotonic()
+    for epoch in range(config.epochs):
+        epoch_started = time.monotonic()
+        imu_encoder.train()
+        visual_encoder.train()
+        if config.hard_negatives and epoch > 0:
+            sampler.nearest_negative = _hard_negative_picker(imu_encoder, visual_encoder, train_windows, normalisation)
+        sums = np.zeros(4)
+        batches = 0
+        bar = tqdm(sampler.epoch(config.batch_size), total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}",
+                   disable=not progress, leave=False)
+        for batch in bar:
+            terms = triplet_with_positive_l2(
+                imu_encoder(batch.imu),
+                visual_encoder(*batch.positive),
+                visual_encoder(*batch.negative),
+                config.margin_kappa,
+                config.positive_weight,
+            )
+            optimiser.zero_grad()
+            terms.total.backward()
+            torch.nn.utils.clip_grad_norm_(parameters, 5.0)
+            optimiser.step()
+            scheduler.step()
+            sums += [terms.total.item(), terms.triplet.item(), terms.positive.item(), terms.active_fraction.item()]
+            batches += 1
+            bar.set_postfix(loss=f"{sums[0] / batches:.3f}")
+        table = evaluate_torch(imu_encoder, visual_encoder, val_windows, normalisation)
+        means = sums / max(batches, 1)
+        record = EpochRecord(epoch + 1, *map(float, means), table.pooled(), table.mean_2_to_5(), time.monotonic() - epoch_started)
+        history.append(record)
+        value = table.pooled() if table.pooled() is not None else -float(means[0])
+        if value > best_value:
+            best_epoch, best_value, best_table = epoch + 1, value, table
+            Checkpoint(imu_encoder, visual_encoder, window, encoder, config, normalisation,
+                       {**(extra or {}), "epoch": epoch + 1, "val": table.to_json()}).save(checkpoint_path)
+        if progress:
+            tqdm.write(f"epoch {epoch + 1}: loss {means[0]:.4f} (triplet {means[1]:.4f}, active {means[3]:.2f}), "
+                       f"val pooled {_fmt(table.pooled())}, mean N=2..5 {_fmt(table.mean_2_to_5())}")
+    seconds = time.monotonic() - started
+    (out_dir / "history.json").write_text(json.dumps([asdict(r) for r in history], indent=1) + "\n")
+    plot_curve(history, out_dir / "training_curve.png")
+    return TrainResult(checkpoint_path, best_epoch, best_table, history, seconds)
+
+
+def _fmt(value: float | None) -> str:
+    return "–" if value is None else f"{value:.3f}"
+
+
+def plot_curve(history: list[EpochRecord], path: Path) -> None:
+    """Training loss and validation accuracy per epoch, one PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [r.epoch for r in history]
+    figure, loss_axis = plt.subplots(figsize=(7, 4), dpi=100)
+    loss_axis.plot(epochs, [r.loss for r in history], color="tab:blue", label="training loss")
+    loss_axis.plot(epochs, [r.triplet for r in history], color="tab:blue", linestyle="--", label="triplet term")
+    loss_axis.set_xlabel("epoch")
+    loss_axis.set_ylabel("loss")
+    accuracy_axis = loss_axis.twinx()
+    accuracy_axis.plot(epochs, [np.nan if r.val_pooled is None else r.val_pooled for r in history],
+                       color="tab:orange", marker="o", label="validation accuracy (N≥2 pooled)")
+    accuracy_axis.set_ylabel("accuracy")
+    accuracy_axis.set_ylim(0, 1)
+    lines = loss_axis.get_legend_handles_labels()
+    more = accuracy_axis.get_legend_handles_labels()
+    loss_axis.legend(lines[0] + more[0], lines[1] + more[1], loc="center right", fontsize=8)
+    loss_axis.set_title("Rendezvous encoders: training on simulated scenes")
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
