@@ -11,16 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vehicle_sdk.evaluation import MEAN_BUCKETS, TABLE_BUCKETS, bucket_of
+
 from training.windows import WindowSet
 
-BUCKETS: tuple[str, ...] = ("2", "3", "4", "5", "6+")
-
-
-def bucket_of(candidates: int) -> str | None:
-    """The table column for N candidates, None for N < 2."""
-    if candidates < 2:
-        return None
-    return str(candidates) if candidates <= 5 else "6+"
+BUCKETS = TABLE_BUCKETS
 
 
 @dataclass(frozen=True)
@@ -47,7 +42,7 @@ class AccuracyTable:
 
     def mean_2_to_5(self) -> float | None:
         """Unweighted mean of the N = 2..5 columns that have samples (the goal's figure)."""
-        values = [a for a in (self.accuracy(b) for b in BUCKETS[:4]) if a is not None]
+        values = [a for a in (self.accuracy(b) for b in MEAN_BUCKETS) if a is not None]
         return float(np.mean(values)) if values else None
 
     def pooled(self) -> float | None:
@@ -103,8 +98,12 @@ def random_guess(windows: WindowSet) -> AccuracyTable:
         bucket = bucket_of(len(expected[q]))
         if bucket is not None and not windows.sample_low_motion[q]:
             correct[bucket] = correct.get(bucket, 0.0) + 1.0 / len(expected[q])
-    return AccuracyTable(correct=correct, total=table.total, low_motion_excluded=table.low_motion_excluded,
-                         single_candidate_excluded=table.single_candidate_excluded)
+    return AccuracyTable(
+        correct=correct,
+        total=table.total,
+        low_motion_excluded=table.low_motion_excluded,
+        single_candidate_excluded=table.single_candidate_excluded,
+    )
 
 
 def markdown_table(rows: dict[str, AccuracyTable]) -> str:

@@ -1,0 +1,132 @@
+"""Windows from recording folders, through the vehicle SDK's feature code and the phone SDK's IMU pipeline.
+
+Nothing here computes a feature: the visual side comes from a ``vehicle_sdk.features`` cache of the
+recording (its :class:`~vehicle_sdk.features.PerceptionLog` is cut into windows by
+:func:`vehicle_sdk.features.window_features`, so any window length can be cut from one cache), the
+IMU side from :func:`phone_sdk.pipeline.process_csv` and :func:`vehicle_sdk.imu_window.imu_window_of_series`.
+Every phone carrier is the target in turn; what cannot be a sample is counted, never silently lost.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+from phone_sdk.pipeline import process_csv
+from vehicle_sdk.features import FeatureOptions, PerceptionLog, read_feature_cache, window_features, window_starts
+from vehicle_sdk.imu_window import imu_window_of_series
+
+from training.config import WindowConfig
+from training.windows import TrackFeatures, Window, acceleration_magnitude_std_mps2
+
+# A window whose IMU is mostly filled rather than measured would teach the model the filler.
+MIN_IMU_COVERAGE = 0.9
+
+
+@dataclass
+class SegmentCounts:
+    """What happened to every (window, phone) pair of a recording.
+
+    Keys of ``pairs``: ``sample`` (kept; low-motion ones are kept too and flagged, because
+    evaluation counts them), ``low_motion`` (of the kept, how many are insufficient motion),
+    ``carrier_not_in_view``, ``imu_gap`` (coverage below :data:`MIN_IMU_COVERAGE`), ``imu_outside``
+    (the phone's series does not cover the window).
+    """
+
+    windows: int = 0
+    pairs: Counter = field(default_factory=Counter)
+
+    def add(self, other: SegmentCounts) -> None:
+        self.windows += other.windows
+        self.pairs.update(other.pairs)
+
+    def to_json(self) -> dict[str, object]:
+        return {"windows": self.windows, **dict(sorted(self.pairs.items()))}
+
+
+def read_carriers(folder: Path) -> dict[str, int]:
+    """``truth.json``'s {device: track id}; empty when the recording has no truth.
+
+    Raises:
+        ValueError: when truth.json exists but is not the DESIGN.md shape.
+    """
+    path = folder / "truth.json"
+    if not path.is_file():
+        return {}
+    data = json.loads(path.read_text())
+    carriers = data.get("carriers")
+    if not isinstance(carriers, dict):
+        raise ValueError(f"{path}: no 'carriers' object")
+    return {str(device): int(track) for device, track in carriers.items()}
+
+
+def padded_imu_times(t0_utc_ns: int, t1_utc_ns: int, config: WindowConfig) -> tuple[int, int, int]:
+    """(start, end, samples) of the IMU grid of a window widened by the clock margin on each side.
+
+    The inner ``config.imu_samples`` points fall where :func:`vehicle_sdk.imu_window.imu_window`
+    puts a window's samples (both ends included), so the unshifted crop is what the vehicle feeds.
+    """
+    step = (t1_utc_ns - t0_utc_ns) / (config.imu_samples - 1)
+    m = config.margin_samples
+    return int(round(t0_utc_ns - m * step)), int(round(t1_utc_ns + m * step)), config.imu_samples + 2 * m
+
+
+def recording_windows(
+    folder: Path,
+    log: PerceptionLog,
+    config: WindowConfig = WindowConfig(),
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+) -> tuple[list[Window], SegmentCounts]:
+    """Every window of one recording with the IMU of every carrier whose track is in view.
+
+    Args:
+        folder: the recording folder (``imu/<device>.csv``, ``truth.json``).
+        log: the recording's perception log (from its ``vehicle_sdk.features`` cache).
+        config: window length, stride, margin, low-motion threshold.
+        cutoff_hz: the phone pipeline's low-pass cut-off (the low-pass ablation changes it).
+    """
+    carriers = read_carriers(folder)
+    series = {device: process_csv(folder / "imu" / f"{device}.csv", cutoff_hz=cutoff_hz) for device in carriers
+              if (folder / "imu" / f"{device}.csv").is_file()}
+    options = FeatureOptions(window_frames=config.frames, stride_frames=config.stride_frames)
+    counts = SegmentCounts()
+    windows: list[Window] = []
+    for start in window_starts(log.frame_count, options):
+        counts.windows += 1
+        tracks = tuple(
+            TrackFeatures(t.track_id, t.v, t.k, t.b) for t in window_features(log, start, options) if len(t.v)
+        )
+        in_view = {t.track_id for t in tracks}
+        t0, t1 = int(log.frame_utc_ns[start]), int(log.frame_utc_ns[start + config.frames - 1])
+        lo, hi, samples = padded_imu_times(t0, t1, config)
+        imu_by_device: dict[str, np.ndarray] = {}
+        carrier_by_device: dict[str, int] = {}
+        for device, track in sorted(carriers.items()):
+            if track not in in_view:
+                counts.pairs["carrier_not_in_view"] += 1
+                continue
+            phone = series.get(device)
+            if phone is None or len(phone) == 0 or phone.start_utc_ns > lo or phone.end_utc_ns < hi:
+                counts.pairs["imu_outside"] += 1
+                continue
+            window = imu_window_of_series(phone, lo, hi, samples)
+            inner = slice(config.margin_samples, config.margin_samples + config.imu_samples)
+            if 1.0 - window.is_gap[inner].mean() < MIN_IMU_COVERAGE:
+                counts.pairs["imu_gap"] += 1
+                continue
+            imu_by_device[device] = window.samples
+            carrier_by_device[device] = track
+            counts.pairs["sample"] += 1
+            if acceleration_magnitude_std_mps2(window.samples[inner]) < config.low_motion_std_mps2:
+                counts.pairs["low_motion"] += 1
+        windows.append(Window(folder.name, start, tracks, imu_by_device, carrier_by_device))
+    return windows, counts
+
+
+def feature_log(cache_path: Path) -> PerceptionLog:
+    """The perception log stored in a ``vehicle_sdk.features`` cache file."""
+    return read_feature_cache(cache_path).log
