@@ -1,0 +1,136 @@
+"""Messages a rider's phone would send, built straight from docs/protocol.md with shared_proto and
+cryptography, so the receiver's checks are tested on exact bytes (forged and tampered ones included)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from cryptography.hazmat.primitives import hpke
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PublicKey
+from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
+from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
+from rendezvous.v1 import common_pb2, consent_pb2, imu_pb2
+from shared_proto.contract import (
+    GRANT_CONTEXT,
+    REVOCATION_CONTEXT,
+    batch_associated_data,
+    batch_key_info,
+    signing_input,
+)
+
+from phone_sdk.batch import encode_batch, sequence_of
+from phone_sdk.grid import UniformImuSeries
+
+from vehicle_sdk.vehicle_keys import VehicleKeys
+
+NOW_UTC_NS = 1_780_000_000_000_000_000
+SECOND_NS = 1_000_000_000
+PERIOD_NS = 10_000_000
+BOTH_FIELDS = (common_pb2.IMU_FIELD_ACCELERATION, common_pb2.IMU_FIELD_ROTATION_RATE)
+_SUITE = hpke.Suite(hpke.KEM.X25519, hpke.KDF.HKDF_SHA256, hpke.AEAD.CHACHA20_POLY1305)
+
+
+@dataclass
+class TestGrant:
+    ride_id: str
+    grant_id: bytes
+    batch_key: bytes
+    rider_key: Ed25519PrivateKey
+    not_before_utc_ns: int
+    consent_message: bytes
+
+    @property
+    def hex(self) -> str:
+        return self.grant_id.hex()
+
+    def seal(self, imu_batch: imu_pb2.ImuBatch, *, sequence: int | None = None, nonce: bytes | None = None) -> bytes:
+        """A SealedBatch of ``imu_batch`` as the phone seals it (outer sequence overridable)."""
+        outer = imu_batch.sequence if sequence is None else sequence
+        nonce = os.urandom(12) if nonce is None else nonce
+        ciphertext = ChaCha20Poly1305(self.batch_key).encrypt(
+            nonce, imu_batch.SerializeToString(), batch_associated_data(self.ride_id, self.grant_id, outer)
+        )
+        return imu_pb2.SealedBatch(
+            grant_id=self.grant_id, sequence=outer, nonce=nonce, ciphertext=ciphertext
+        ).SerializeToString()
+
+    def series(self, first_index: int, count: int = 10, gap: tuple[int, ...] = ()) -> UniformImuSeries:
+        """``count`` grid samples from grid point ``first_index`` after not-before, values from a seed."""
+        start = (self.not_before_utc_ns // PERIOD_NS + first_index) * PERIOD_NS
+        rng = np.random.default_rng(first_index)
+        is_gap = np.zeros(count, bool)
+        is_gap[list(gap)] = True
+        return UniformImuSeries(start, PERIOD_NS, rng.normal(0, 2, (count, 3)), rng.normal(0, 1, (count, 3)), is_gap)
+
+    def batch(self, first_index: int, count: int = 10, fields=BOTH_FIELDS, **seal) -> bytes:
+        """A sealed batch of :meth:`series` as the phone SDK encodes it."""
+        series = self.series(first_index, count)
+        sequence = sequence_of(series.start_utc_ns, self.not_before_utc_ns, PERIOD_NS)
+        imu_batch, _ = encode_batch(series, sequence, frozenset(fields))
+        return self.seal(imu_batch, **seal)
+
+    def revocation(self, signer: Ed25519PrivateKey | None = None) -> bytes:
+        revocation = consent_pb2.Revocation(ride_id=self.ride_id, grant_id=self.grant_id, revoked_utc_ns=NOW_UTC_NS)
+        body = revocation.SerializeToString()
+        signature = (signer or self.rider_key).sign(signing_input(REVOCATION_CONTEXT, body))
+        return consent_pb2.ConsentMessage(
+            revocation=consent_pb2.SignedRevocation(revocation=body, signature=signature)
+        ).SerializeToString()
+
+
+def make_grant(
+    vehicle_public: common_pb2.VehiclePublicKey,
+    ride_id: str = "ride-A",
+    *,
+    fields=BOTH_FIELDS,
+    not_before_utc_ns: int = NOW_UTC_NS,
+    validity_ns: int = 10 * 60 * SECOND_NS,
+    purpose: int = consent_pb2.PURPOSE_RENDEZVOUS,
+    signer: Ed25519PrivateKey | None = None,
+    seal_to: bytes | None = None,
+) -> TestGrant:
+    """A ConsentMessage with a grant to ``vehicle_public``; the keyword arguments make it wrong on purpose."""
+    rider_key = Ed25519PrivateKey.generate()
+    grant_id = os.urandom(16)
+    batch_key = os.urandom(32)
+    recipient = X25519PublicKey.from_public_bytes(seal_to or vehicle_public.encryption_key_x25519)
+    grant = consent_pb2.ConsentGrant(
+        ride_id=ride_id,
+        grant_id=grant_id,
+        rider_public_key_ed25519=rider_key.public_key().public_bytes(Encoding.Raw, PublicFormat.Raw),
+        vehicle=vehicle_public,
+        fields=list(fields),
+        not_before_utc_ns=not_before_utc_ns,
+        not_after_utc_ns=not_before_utc_ns + validity_ns,
+        purpose=purpose,
+        sealed_batch_key=_SUITE.encrypt(batch_key, recipient, info=batch_key_info(ride_id, grant_id)),
+        issued_utc_ns=not_before_utc_ns,
+    )
+    body = grant.SerializeToString()
+    signature = (signer or rider_key).sign(signing_input(GRANT_CONTEXT, body))
+    message = consent_pb2.ConsentMessage(grant=consent_pb2.SignedGrant(grant=body, signature=signature))
+    return TestGrant(ride_id, grant_id, batch_key, rider_key, not_before_utc_ns, message.SerializeToString())
+
+
+@pytest.fixture(scope="session")
+def vehicle() -> VehicleKeys:
+    return VehicleKeys.generate("vehicle-7")
+
+
+@pytest.fixture(scope="session")
+def other_vehicle() -> VehicleKeys:
+    return VehicleKeys.generate("vehicle-9")
+
+
+@pytest.fixture(scope="session")
+def wire():
+    """The builders and constants above (test modules cannot import conftest under importlib mode)."""
+    import types
+
+    return types.SimpleNamespace(
+        make_grant=make_grant, NOW_UTC_NS=NOW_UTC_NS, SECOND_NS=SECOND_NS, PERIOD_NS=PERIOD_NS, BOTH_FIELDS=BOTH_FIELDS
+    )

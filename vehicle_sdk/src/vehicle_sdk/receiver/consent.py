@@ -1,0 +1,140 @@
+"""Pure consent checks: is this SignedGrant a valid grant *to this vehicle, now*; is this revocation
+signed by the grant's rider (docs/protocol.md, "Consent"). No I/O; the clock is an argument."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from cryptography.exceptions import InvalidSignature, InvalidTag
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
+from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
+from cryptography.hazmat.primitives import hpke
+from google.protobuf.message import DecodeError
+from rendezvous.v1 import common_pb2, consent_pb2
+from shared_proto.contract import (
+    BATCH_KEY_BYTES,
+    ED25519_KEY_BYTES,
+    GRANT_CONTEXT,
+    GRANT_ID_BYTES,
+    MAX_GRANT_VALIDITY_NS,
+    REVOCATION_CONTEXT,
+    batch_key_info,
+    signing_input,
+)
+
+from vehicle_sdk.receiver.rejections import RejectReason, Rejected
+from vehicle_sdk.vehicle_keys import VehicleKeys
+
+KNOWN_FIELDS = frozenset({common_pb2.IMU_FIELD_ACCELERATION, common_pb2.IMU_FIELD_ROTATION_RATE})
+# Phones and vehicles both run NTP; a few seconds covers what is left without stretching "minutes".
+DEFAULT_CLOCK_TOLERANCE_NS = 5_000_000_000
+
+_HPKE_SUITE = hpke.Suite(hpke.KEM.X25519, hpke.KDF.HKDF_SHA256, hpke.AEAD.CHACHA20_POLY1305)
+
+
+@dataclass(frozen=True)
+class VerifiedGrant:
+    """A grant that passed every check. ``fields`` are ``ImuField`` values; times are UTC ns."""
+
+    ride_id: str
+    grant_id: bytes
+    rider_public_key_ed25519: bytes
+    fields: frozenset[int]
+    not_before_utc_ns: int
+    not_after_utc_ns: int
+    grant_bytes: bytes = field(repr=False)
+    batch_aead: ChaCha20Poly1305 = field(repr=False, compare=False)
+
+
+def parse_consent_message(payload: bytes) -> consent_pb2.ConsentMessage:
+    """The ConsentMessage in ``payload``; :class:`Rejected` (garbage) if it is not one with a body."""
+    try:
+        message = consent_pb2.ConsentMessage.FromString(payload)
+    except (DecodeError, ValueError) as error:
+        raise Rejected(RejectReason.GARBAGE, f"not a ConsentMessage: {error}") from error
+    if message.WhichOneof("body") is None:
+        raise Rejected(RejectReason.GARBAGE, "ConsentMessage without grant or revocation")
+    return message
+
+
+def _verify_signature(public_key: bytes, signature: bytes, context: bytes, message: bytes) -> None:
+    if len(public_key) != ED25519_KEY_BYTES:
+        raise Rejected(RejectReason.GARBAGE, f"rider key is {len(public_key)} bytes, not {ED25519_KEY_BYTES}")
+    try:
+        Ed25519PublicKey.from_public_bytes(public_key).verify(signature, signing_input(context, message))
+    except (InvalidSignature, ValueError) as error:
+        raise Rejected(RejectReason.FORGED_SIGNATURE, "signature does not verify under the rider key") from error
+
+
+def verify_grant(
+    signed: consent_pb2.SignedGrant,
+    *,
+    vehicle: VehicleKeys,
+    ride_id: str,
+    now_utc_ns: int,
+    clock_tolerance_ns: int = DEFAULT_CLOCK_TOLERANCE_NS,
+    max_validity_ns: int = MAX_GRANT_VALIDITY_NS,
+) -> VerifiedGrant:
+    """Check ``signed`` as docs/protocol.md lists and open its batch key, or raise :class:`Rejected`.
+
+    The audience is checked before the signature, so grants to other vehicles cost no public-key
+    operation. ``grant_id``, if the caller knows it from the key expression, is checked by the caller.
+    """
+    try:
+        grant = consent_pb2.ConsentGrant.FromString(signed.grant)
+    except (DecodeError, ValueError) as error:
+        raise Rejected(RejectReason.GARBAGE, f"grant bytes are not a ConsentGrant: {error}") from error
+    if grant.ride_id != ride_id:
+        raise Rejected(RejectReason.WRONG_RIDE, f"grant is for ride {grant.ride_id[:64]!r}")
+    own = vehicle.public_key
+    if (
+        grant.vehicle.vehicle_id != own.vehicle_id
+        or grant.vehicle.encryption_key_x25519 != own.encryption_key_x25519
+        or grant.vehicle.signing_key_ed25519 != own.signing_key_ed25519
+    ):
+        raise Rejected(RejectReason.FOREIGN, f"grant is for vehicle {grant.vehicle.vehicle_id[:64]!r}")
+    if len(grant.grant_id) != GRANT_ID_BYTES:
+        raise Rejected(RejectReason.GARBAGE, f"grant id is {len(grant.grant_id)} bytes")
+    _verify_signature(grant.rider_public_key_ed25519, signed.signature, GRANT_CONTEXT, signed.grant)
+    if grant.purpose != consent_pb2.PURPOSE_RENDEZVOUS:
+        raise Rejected(RejectReason.BAD_PURPOSE, f"purpose {grant.purpose}")
+    fields = frozenset(grant.fields)
+    if not fields or not fields <= KNOWN_FIELDS or len(fields) != len(grant.fields):
+        raise Rejected(RejectReason.BAD_FIELDS, f"fields {list(grant.fields)}")
+    validity_ns = grant.not_after_utc_ns - grant.not_before_utc_ns
+    if not 0 < validity_ns <= max_validity_ns:
+        raise Rejected(RejectReason.VALIDITY_TOO_LONG, f"validity {validity_ns} ns (at most {max_validity_ns})")
+    if now_utc_ns > grant.not_after_utc_ns + clock_tolerance_ns:
+        raise Rejected(RejectReason.EXPIRED, f"expired {now_utc_ns - grant.not_after_utc_ns} ns ago")
+    if now_utc_ns < grant.not_before_utc_ns - clock_tolerance_ns:
+        raise Rejected(RejectReason.NOT_YET_VALID, f"valid in {grant.not_before_utc_ns - now_utc_ns} ns")
+    try:
+        batch_key = _HPKE_SUITE.decrypt(
+            grant.sealed_batch_key, vehicle.encryption_private_key, info=batch_key_info(ride_id, grant.grant_id)
+        )
+    except (InvalidTag, ValueError) as error:
+        raise Rejected(RejectReason.SEALED_KEY_UNOPENABLE, "sealed batch key does not open") from error
+    if len(batch_key) != BATCH_KEY_BYTES:
+        raise Rejected(RejectReason.SEALED_KEY_UNOPENABLE, f"batch key is {len(batch_key)} bytes")
+    return VerifiedGrant(
+        ride_id=ride_id,
+        grant_id=grant.grant_id,
+        rider_public_key_ed25519=grant.rider_public_key_ed25519,
+        fields=fields,
+        not_before_utc_ns=grant.not_before_utc_ns,
+        not_after_utc_ns=grant.not_after_utc_ns,
+        grant_bytes=signed.grant,
+        batch_aead=ChaCha20Poly1305(batch_key),
+    )
+
+
+def verify_revocation(signed: consent_pb2.SignedRevocation, grant: VerifiedGrant) -> consent_pb2.Revocation:
+    """The revocation of ``grant`` if ``signed`` is one, signed by the grant's rider; else :class:`Rejected`."""
+    try:
+        revocation = consent_pb2.Revocation.FromString(signed.revocation)
+    except (DecodeError, ValueError) as error:
+        raise Rejected(RejectReason.GARBAGE, f"not a Revocation: {error}") from error
+    if revocation.ride_id != grant.ride_id or revocation.grant_id != grant.grant_id:
+        raise Rejected(RejectReason.WRONG_RIDE, "revocation names another ride or grant")
+    _verify_signature(grant.rider_public_key_ed25519, signed.signature, REVOCATION_CONTEXT, signed.revocation)
+    return revocation

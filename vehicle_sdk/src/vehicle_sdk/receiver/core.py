@@ -1,0 +1,388 @@
+"""The receiver's state machine without any I/O: consent messages, sealed batches and clock replies
+in (bytes plus the vehicle's clock), per-grant IMU buffers and counted rejections out.
+
+The Zenoh adapter (:mod:`vehicle_sdk.receiver.vehicle_receiver`) feeds it; tests drive it directly.
+Every public method is thread-safe (one lock) and never raises for anything a peer sent: a bad
+message becomes a counted :class:`Rejected`.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+
+from google.protobuf.message import DecodeError
+from rendezvous.v1 import clock_pb2, match_pb2
+from shared_proto.contract import MAX_GRANT_VALIDITY_NS, MAX_MESSAGE_BYTES
+from shared_proto.keys import PREFIX, grant_id_hex
+
+from vehicle_sdk.imu_window import WINDOW_SAMPLES, ImuWindow, imu_window
+from vehicle_sdk.receiver.batches import OpenedBatch, open_batch, parse_sealed_batch
+from vehicle_sdk.receiver.clock_offset import ClockExchange, ClockExchangeError, ClockOffset, ClockOffsetEstimator
+from vehicle_sdk.receiver.consent import (
+    DEFAULT_CLOCK_TOLERANCE_NS,
+    VerifiedGrant,
+    parse_consent_message,
+    verify_grant,
+    verify_revocation,
+)
+from vehicle_sdk.receiver.imu_buffer import DEFAULT_CAPACITY_SAMPLES, DEFAULT_PERIOD_NS, ImuBuffer
+from vehicle_sdk.receiver.rejections import RejectionLog, RejectReason, Rejected
+from vehicle_sdk.receiver.sequence_window import DEFAULT_REORDER_TOLERANCE_STEPS, SequenceWindow
+from vehicle_sdk.vehicle_keys import VehicleKeys
+
+
+class DeletionReason(str, Enum):
+    """Why a grant's IMU was deleted (docs/receiver.md, "Retention")."""
+
+    REVOKED = "revoked"
+    EXPIRED = "expired"
+    RENDEZVOUS_COMPLETE = "rendezvous_complete"
+    UNFOLLOWED = "unfollowed"
+
+
+@dataclass(frozen=True)
+class CoreLimits:
+    """The receiver's checks and bounds (all times in ns)."""
+
+    clock_tolerance_ns: int = DEFAULT_CLOCK_TOLERANCE_NS
+    max_validity_ns: int = MAX_GRANT_VALIDITY_NS
+    reorder_tolerance_steps: int = DEFAULT_REORDER_TOLERANCE_STEPS
+    buffer_capacity_samples: int = DEFAULT_CAPACITY_SAMPLES
+    sample_period_ns: int = DEFAULT_PERIOD_NS
+    retain_after_final_match_ns: int = 30_000_000_000
+    clock_history: int = 16
+
+
+@dataclass(frozen=True)
+class ParsedKey:
+    """A Rendezvous key expression split into its parts (``kind`` is grant, imu, match, clock, alive)."""
+
+    ride_id: str
+    kind: str
+    item: str
+
+
+def parse_key(key: str) -> ParsedKey | None:
+    """``rendezvous/v1/ride/{ride}/{kind}/{item}`` split, or None for any other key."""
+    head, _, rest = key.partition(PREFIX + "/")
+    if head or not rest:
+        return None
+    parts = rest.split("/")
+    if len(parts) != 3 or not all(parts):
+        return None
+    return ParsedKey(parts[0], parts[1], parts[2])
+
+
+@dataclass(frozen=True)
+class ReceivedImuWindow:
+    """An IMU window on the vehicle's clock, with the clock offset it was mapped through.
+
+    ``clock`` is None while no clock exchange succeeded: the phone's timestamps were then taken as is.
+    """
+
+    window: ImuWindow
+    clock: ClockOffset | None
+
+
+@dataclass
+class _GrantState:
+    grant: VerifiedGrant
+    sequence: SequenceWindow
+    buffer: ImuBuffer
+    batches_accepted: int = 0
+    final_match_utc_ns: int | None = None
+    result_sequence: int = 0
+
+
+@dataclass
+class _RideState:
+    clock: ClockOffsetEstimator
+    grants: dict[str, _GrantState] = field(default_factory=dict)
+    # Grant id hex -> why it is gone: a grant, once deleted, is never taken back.
+    tombstones: dict[str, tuple[DeletionReason, int]] = field(default_factory=dict)
+
+
+_TOMBSTONE_REASON = {
+    DeletionReason.REVOKED: RejectReason.REVOKED,
+    DeletionReason.EXPIRED: RejectReason.EXPIRED,
+    DeletionReason.RENDEZVOUS_COMPLETE: RejectReason.EXPIRED,
+    DeletionReason.UNFOLLOWED: RejectReason.UNKNOWN_GRANT,
+}
+
+DeletionCallback = Callable[[str, bytes, DeletionReason], None]
+BatchCallback = Callable[[str, bytes, OpenedBatch], None]
+
+
+class ReceiverCore:
+    """Grants, buffers and clock estimates for the rides a vehicle follows."""
+
+    def __init__(
+        self,
+        vehicle: VehicleKeys,
+        limits: CoreLimits = CoreLimits(),
+        rejections: RejectionLog | None = None,
+        on_deleted: DeletionCallback | None = None,
+        on_batch: BatchCallback | None = None,
+    ) -> None:
+        self.vehicle = vehicle
+        self.limits = limits
+        self.rejections = rejections or RejectionLog()
+        self._on_deleted = on_deleted
+        self._on_batch = on_batch
+        self._rides: dict[str, _RideState] = {}
+        self._lock = threading.RLock()
+        self.history_duplicates = 0
+
+    # -- rides ---------------------------------------------------------------------------------
+    def follow(self, ride_id: str) -> None:
+        """Start accepting grants for ``ride_id`` (idempotent)."""
+        with self._lock:
+            self._rides.setdefault(ride_id, _RideState(ClockOffsetEstimator(self.limits.clock_history)))
+
+    def unfollow(self, ride_id: str) -> None:
+        """Stop following ``ride_id``; everything held for it is deleted."""
+        with self._lock:
+            ride = self._rides.get(ride_id)
+            if ride is not None:
+                for grant_hex in list(ride.grants):
+                    self._delete(ride_id, ride, grant_hex, DeletionReason.UNFOLLOWED, 0)
+                del self._rides[ride_id]
+
+    def rides(self) -> list[str]:
+        """The rides followed."""
+        with self._lock:
+            return list(self._rides)
+
+    # -- inputs --------------------------------------------------------------------------------
+    def _reject(self, rejection: Rejected, ride_id: str, kind: str, item: str | None = None) -> None:
+        self.rejections.record(rejection, ride_id=ride_id, kind=kind, item=item)
+
+    def handle_consent(self, ride_id: str, grant_hex: str, payload: bytes, now_utc_ns: int) -> str | None:
+        """Process a ConsentMessage from ``grant/{grant_hex}``. Returns "granted", "revoked" or None."""
+        try:
+            if len(payload) > MAX_MESSAGE_BYTES:
+                raise Rejected(RejectReason.OVERSIZED, f"{len(payload)} bytes")
+            with self._lock:
+                ride = self._rides.get(ride_id)
+                if ride is None:
+                    raise Rejected(RejectReason.UNKNOWN_GRANT, "ride not followed")
+                message = parse_consent_message(payload)
+                if message.WhichOneof("body") == "grant":
+                    return self._grant(ride_id, ride, grant_hex, message.grant, now_utc_ns)
+                return self._revoke(ride_id, ride, grant_hex, message.revocation, now_utc_ns)
+        except Rejected as rejection:
+            self._reject(rejection, ride_id, "grant", grant_hex)
+            return None
+
+    def _grant(self, ride_id: str, ride: _RideState, grant_hex: str, signed, now_utc_ns: int) -> str | None:
+        existing = ride.grants.get(grant_hex)
+        if existing is not None:
+            if existing.grant.grant_bytes == signed.grant:
+                return None
+            raise Rejected(RejectReason.CONFLICTING_GRANT, "another grant under an id already held")
+        if grant_hex in ride.tombstones:
+            reason, _ = ride.tombstones[grant_hex]
+            raise Rejected(_TOMBSTONE_REASON[reason], f"grant was deleted ({reason.value})")
+        grant = verify_grant(
+            signed,
+            vehicle=self.vehicle,
+            ride_id=ride_id,
+            now_utc_ns=now_utc_ns,
+            clock_tolerance_ns=self.limits.clock_tolerance_ns,
+            max_validity_ns=self.limits.max_validity_ns,
+        )
+        if grant_id_hex(grant.grant_id) != grant_hex:
+            raise Rejected(RejectReason.BAD_KEY, "grant published under another grant's key")
+        ride.grants[grant_hex] = _GrantState(
+            grant,
+            SequenceWindow(self.limits.reorder_tolerance_steps),
+            ImuBuffer(self.limits.buffer_capacity_samples, self.limits.sample_period_ns),
+        )
+        return "granted"
+
+    def _revoke(self, ride_id: str, ride: _RideState, grant_hex: str, signed, now_utc_ns: int) -> str | None:
+        state = ride.grants.get(grant_hex)
+        if state is None:
+            if grant_hex in ride.tombstones:
+                return None
+            raise Rejected(RejectReason.UNKNOWN_GRANT, "revocation of a grant not held")
+        verify_revocation(signed, state.grant)
+        self._delete(ride_id, ride, grant_hex, DeletionReason.REVOKED, now_utc_ns)
+        return "revoked"
+
+    def handle_batch(
+        self, ride_id: str, grant_hex: str, payload: bytes, now_utc_ns: int, *, from_history: bool = False
+    ) -> bool:
+        """Process a SealedBatch from ``imu/{grant_hex}``; True if its samples were stored.
+
+        ``from_history``: the batch came from the phone's history queryable, where repeats of batches
+        already received live are expected; those are counted in ``history_duplicates``, not as replays.
+        """
+        try:
+            if len(payload) > MAX_MESSAGE_BYTES:
+                raise Rejected(RejectReason.OVERSIZED, f"{len(payload)} bytes")
+            with self._lock:
+                ride = self._rides.get(ride_id)
+                state = ride.grants.get(grant_hex) if ride is not None else None
+                if state is None:
+                    # The common case in a busy zone: not ours. Nothing is parsed or decrypted.
+                    tomb = ride.tombstones.get(grant_hex) if ride is not None else None
+                    reason = _TOMBSTONE_REASON[tomb[0]] if tomb else RejectReason.UNKNOWN_GRANT
+                    raise Rejected(reason, "batch of a grant not held")
+                if now_utc_ns > state.grant.not_after_utc_ns + self.limits.clock_tolerance_ns:
+                    self._delete(ride_id, ride, grant_hex, DeletionReason.EXPIRED, now_utc_ns)
+                    raise Rejected(RejectReason.EXPIRED, "batch after the grant's end")
+                opened = open_batch(
+                    parse_sealed_batch(payload),
+                    state.grant,
+                    state.sequence,
+                    period_ns=self.limits.sample_period_ns,
+                    clock_tolerance_ns=self.limits.clock_tolerance_ns,
+                )
+                state.sequence.accept(opened.sequence)
+                state.buffer.insert(opened.first_grid_index, opened.samples, opened.is_gap)
+                state.batches_accepted += 1
+            if self._on_batch is not None:
+                self._on_batch(ride_id, state.grant.grant_id, opened)
+            return True
+        except Rejected as rejection:
+            if from_history and rejection.reason == RejectReason.REPLAYED:
+                with self._lock:
+                    self.history_duplicates += 1
+                return False
+            self._reject(rejection, ride_id, "imu", grant_hex)
+            return False
+
+    def handle_clock_reply(self, ride_id: str, payload: bytes, probe: clock_pb2.ClockProbe, received_utc_ns: int) -> bool:
+        """Add the exchange of ``probe`` answered by ``payload`` (a ClockReply) received at t4."""
+        try:
+            if len(payload) > MAX_MESSAGE_BYTES:
+                raise Rejected(RejectReason.OVERSIZED, f"{len(payload)} bytes")
+            try:
+                reply = clock_pb2.ClockReply.FromString(payload)
+            except (DecodeError, ValueError) as error:
+                raise Rejected(RejectReason.GARBAGE, f"not a ClockReply: {error}") from error
+            if reply.probe_id != probe.probe_id or reply.vehicle_send_utc_ns != probe.vehicle_send_utc_ns:
+                raise Rejected(RejectReason.BAD_CLOCK_REPLY, "reply does not echo the probe")
+            exchange = ClockExchange(
+                probe.vehicle_send_utc_ns, reply.phone_receive_utc_ns, reply.phone_send_utc_ns, received_utc_ns
+            )
+            with self._lock:
+                ride = self._rides.get(ride_id)
+                if ride is None:
+                    raise Rejected(RejectReason.UNKNOWN_GRANT, "ride not followed")
+                try:
+                    ride.clock.add(exchange)
+                except ClockExchangeError as error:
+                    raise Rejected(RejectReason.BAD_CLOCK_REPLY, str(error)) from error
+            return True
+        except Rejected as rejection:
+            self._reject(rejection, ride_id, "clock")
+            return False
+
+    # -- retention -----------------------------------------------------------------------------
+    def _delete(self, ride_id: str, ride: _RideState, grant_hex: str, reason: DeletionReason, now_utc_ns: int) -> None:
+        state = ride.grants.pop(grant_hex)
+        state.buffer.clear()
+        ride.tombstones[grant_hex] = (reason, state.grant.not_after_utc_ns)
+        if self._on_deleted is not None:
+            self._on_deleted(ride_id, state.grant.grant_id, reason)
+
+    def mark_final_match(self, ride_id: str, grant_id: bytes, now_utc_ns: int) -> None:
+        """The rendezvous is decided: delete the grant's IMU ``retain_after_final_match_ns`` from now."""
+        with self._lock:
+            state = self._state(ride_id, grant_id)
+            if state is not None and state.final_match_utc_ns is None:
+                state.final_match_utc_ns = now_utc_ns
+
+    def enforce_retention(self, now_utc_ns: int) -> list[tuple[str, bytes, DeletionReason]]:
+        """Delete what may no longer be held (expired grants, rendezvous settled long enough ago)."""
+        deleted = []
+        with self._lock:
+            for ride_id, ride in self._rides.items():
+                for grant_hex, state in list(ride.grants.items()):
+                    reason = None
+                    if now_utc_ns > state.grant.not_after_utc_ns + self.limits.clock_tolerance_ns:
+                        reason = DeletionReason.EXPIRED
+                    elif (
+                        state.final_match_utc_ns is not None
+                        and now_utc_ns >= state.final_match_utc_ns + self.limits.retain_after_final_match_ns
+                    ):
+                        reason = DeletionReason.RENDEZVOUS_COMPLETE
+                    if reason is not None:
+                        self._delete(ride_id, ride, grant_hex, reason, now_utc_ns)
+                        deleted.append((ride_id, state.grant.grant_id, reason))
+                # A tombstone outlives its grant's validity by the tolerance: after that the grant
+                # would be rejected as expired anyway.
+                horizon = now_utc_ns - 2 * self.limits.clock_tolerance_ns
+                for grant_hex, (_, not_after) in list(ride.tombstones.items()):
+                    if not_after < horizon:
+                        del ride.tombstones[grant_hex]
+        return deleted
+
+    # -- queries -------------------------------------------------------------------------------
+    def _state(self, ride_id: str, grant_id: bytes) -> _GrantState | None:
+        ride = self._rides.get(ride_id)
+        return None if ride is None else ride.grants.get(grant_id_hex(grant_id))
+
+    def grants(self, ride_id: str | None = None) -> list[VerifiedGrant]:
+        """The grants held (on one ride, or on all)."""
+        with self._lock:
+            return [
+                state.grant
+                for rid, ride in self._rides.items()
+                if ride_id is None or rid == ride_id
+                for state in ride.grants.values()
+            ]
+
+    def clock_offset(self, ride_id: str) -> ClockOffset | None:
+        """The ride's phone-minus-vehicle clock estimate, or None."""
+        with self._lock:
+            ride = self._rides.get(ride_id)
+            return None if ride is None else ride.clock.estimate()
+
+    def buffered_samples(self, ride_id: str, grant_id: bytes) -> tuple:
+        """(``utc_ns`` [M] phone clock, ``samples`` [M, 6], ``is_gap`` [M]) held for a grant; empty if none."""
+        with self._lock:
+            state = self._state(ride_id, grant_id)
+            if state is None:
+                empty = ImuBuffer(1, self.limits.sample_period_ns)
+                return empty.series()
+            return state.buffer.series()
+
+    def imu_window(
+        self, ride_id: str, grant_id: bytes, t0_utc_ns: int, t1_utc_ns: int, n_samples: int = WINDOW_SAMPLES
+    ) -> ReceivedImuWindow | None:
+        """The grant's IMU over the vehicle-clock interval [t0, t1] resampled to ``n_samples``; None if not held."""
+        with self._lock:
+            ride = self._rides.get(ride_id)
+            state = self._state(ride_id, grant_id)
+            if ride is None or state is None:
+                return None
+            clock = ride.clock.estimate()
+            offset = clock.offset_ns if clock is not None else 0
+            margin = 2 * self.limits.sample_period_ns
+            utc_ns, samples, is_gap = state.buffer.series(t0_utc_ns + offset - margin, t1_utc_ns + offset + margin)
+        window = imu_window(utc_ns - offset, samples, is_gap, t0_utc_ns, t1_utc_ns, n_samples)
+        return ReceivedImuWindow(window, clock)
+
+    def next_result(self, result: match_pb2.MatchResult, now_utc_ns: int, final: bool) -> match_pb2.MatchResult:
+        """``result`` completed with this vehicle's id and the grant's next result sequence.
+
+        Raises KeyError if the grant is not held (a result about deleted IMU must not go out).
+        """
+        with self._lock:
+            state = self._state(result.ride_id, result.grant_id)
+            if state is None:
+                raise KeyError(f"grant {result.grant_id.hex()} of ride {result.ride_id} is not held")
+            completed = match_pb2.MatchResult()
+            completed.CopyFrom(result)
+            completed.vehicle_id = self.vehicle.vehicle_id
+            completed.sequence = state.result_sequence
+            state.result_sequence += 1
+            if final and state.final_match_utc_ns is None:
+                state.final_match_utc_ns = now_utc_ns
+            return completed
