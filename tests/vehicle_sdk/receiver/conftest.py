@@ -134,3 +134,48 @@ def wire():
     return types.SimpleNamespace(
         make_grant=make_grant, NOW_UTC_NS=NOW_UTC_NS, SECOND_NS=SECOND_NS, PERIOD_NS=PERIOD_NS, BOTH_FIELDS=BOTH_FIELDS
     )
+
+
+def free_port() -> int:
+    """A loopback TCP port nobody listens on right now."""
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def wait_until(predicate, timeout_s: float = 10.0, interval_s: float = 0.02) -> bool:
+    """Poll ``predicate`` until true or ``timeout_s`` passed; returns its last value (no timing asserted)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval_s)
+    return bool(predicate())
+
+
+def zenoh_peer_config(listen: str | None = None, connect: str | None = None):
+    """The settings of ../shared/notes/zenoh.md for one test session."""
+    import zenoh
+
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    if listen:
+        config.insert_json5("listen/endpoints", f'["{listen}"]')
+    if connect:
+        config.insert_json5("connect/endpoints", f'["{connect}"]')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("transport/link/tx/lease", "2000")
+    config.insert_json5("transport/unicast/open_timeout", "1000")
+    return config
+
+
+@pytest.fixture(scope="session")
+def net():
+    """Networking helpers for the Zenoh tests."""
+    import types
+
+    return types.SimpleNamespace(free_port=free_port, wait_until=wait_until, zenoh_peer_config=zenoh_peer_config)

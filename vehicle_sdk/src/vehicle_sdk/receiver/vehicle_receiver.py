@@ -282,7 +282,12 @@ class VehicleReceiver:
             )
 
     def _query(self, key: str, handle: Callable[[str, zenoh.ZBytes], None], payload: bytes | None = None) -> None:
-        for reply in self._session.get(key, payload=payload, timeout=self.options.query_timeout_s):
+        # No consolidation: the history queryable answers one reply per batch on the same key, and
+        # Zenoh's default would keep only the last of them.
+        replies = self._session.get(
+            key, payload=payload, timeout=self.options.query_timeout_s, consolidation=zenoh.ConsolidationMode.NONE
+        )
+        for reply in replies:
             if reply.ok is not None:
                 handle(str(reply.ok.key_expr), reply.ok.payload)
 
