@@ -7,16 +7,65 @@ the match and a broken pipeline cannot.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from phone_sdk.recording import write_recording_csv
+from phone_sdk.samples import physical_acceleration_to_core_motion_g
+from vehicle_sdk.features import PerceptionLog, PerceptionLogBuilder
 
 from training.config import WindowConfig
 from training.windows import TrackFeatures, Window, WindowSet
 
 TINY = WindowConfig(frames=30, stride_frames=10)
+START_UTC_NS = 1_700_000_000_000_000_000
+
+
+def write_phone(folder: Path, device: str, moving: bool, seconds: float = 12.0) -> None:
+    """A Core-Motion-style imu/<device>.csv: a swinging phone, or a still one."""
+    rng = np.random.default_rng(len(device))
+    t = np.arange(0, seconds, 0.01)
+    acceleration = np.zeros((len(t), 3))
+    if moving:
+        acceleration[:, 0] = 1.5 * np.sin(2 * np.pi * 1.8 * t)
+        acceleration[:, 2] = 0.7 * np.sin(2 * np.pi * 0.9 * t + 1.0)
+    rotation = np.zeros((len(t), 3))
+    rotation[:, 1] = 0.4 * np.sin(2 * np.pi * 0.5 * t) if moving else 0.0
+    boot_s = 1000.0
+    received = START_UTC_NS - int(0.5e9) + ((t * 1e9).astype(np.int64)) + rng.integers(3_000_000, 9_000_000, len(t))
+    write_recording_csv(folder / "imu" / f"{device}.csv", boot_s + t, received,
+                        physical_acceleration_to_core_motion_g(acceleration), rotation)
+
+
+def synthetic_log(frames: int = 260, phase: float = 0.0) -> PerceptionLog:
+    """Two tracks (ids 1 and 2) with 3 and 2 superpixels over ``frames`` frames at 30 fps."""
+    builder = PerceptionLogBuilder((690, 388))
+    for frame in range(frames):
+        ids = np.array([1, 2])
+        boxes = np.array([[100 + frame * 0.5, 100, 160 + frame * 0.5, 260], [400, 120, 450, 250]], np.float32)
+        shoulders = np.array([[[120, 130, 0.9], [140, 130, 0.9]], [[415, 150, 0.9], [435, 150, 0.9]]], np.float32)
+        sp_track = np.array([1, 1, 1, 2, 2])
+        sp_id = np.array([0, 1, 2, 0, 1])
+        flow = np.tile([[0.5, np.sin(frame / 5.0 + phase)]], (5, 1)).astype(np.float32)
+        builder.add_frame(START_UTC_NS + int(frame * 1e9 / 30), ids, boxes, shoulders, sp_track, sp_id, flow)
+    return builder.build()
+
+
+def write_recording(folder: Path, frames: int = 260, phase: float = 0.0) -> tuple[Path, PerceptionLog]:
+    """A recording folder (scene.json, imu/phone-{a,b,c}.csv, truth.json) and its perception log.
+
+    phone-a (moving) is carried by track 1, phone-b (still) by track 2, phone-c by a track never in view.
+    """
+    write_phone(folder, "phone-a", moving=True, seconds=frames / 30 + 3)
+    write_phone(folder, "phone-b", moving=False, seconds=frames / 30 + 3)
+    write_phone(folder, "phone-c", moving=True, seconds=frames / 30 + 3)
+    (folder / "scene.json").write_text(json.dumps({"format": "rendezvous-recording/1", "fps": 30, "width": 690, "height": 388}))
+    (folder / "truth.json").write_text(json.dumps({"carriers": {"phone-a": 1, "phone-b": 2, "phone-c": 99}}))
+    return folder, synthetic_log(frames, phase)
 
 
 def _smooth(rng: np.random.Generator, length: int, channels: int) -> np.ndarray:
@@ -53,6 +102,21 @@ def make_window(rng: np.random.Generator, people: int, config: WindowConfig = TI
     if still_carrier:
         imu[:] = 0.001
     return Window(scene, start_frame, tuple(tracks), {"phone-a": imu}, {"phone-a": 10})
+
+
+@pytest.fixture(name="write_recording")
+def write_recording_fixture() -> Callable[..., tuple[Path, PerceptionLog]]:
+    return write_recording
+
+
+@pytest.fixture(name="write_phone")
+def write_phone_fixture() -> Callable[..., None]:
+    return write_phone
+
+
+@pytest.fixture(name="synthetic_log")
+def synthetic_log_fixture() -> Callable[..., PerceptionLog]:
+    return synthetic_log
 
 
 @pytest.fixture

@@ -1,0 +1,52 @@
+"""``python -m training``: windows, train, evaluate and export over recording folders and feature caches."""
+
+import json
+
+import pytest
+from vehicle_sdk.features import FeatureOptions, write_feature_cache
+
+from training.__main__ import main
+from training.export import IMU_INT8, VISUAL_INT8
+
+
+def _make_data(root, write_recording):
+    recordings, features = root / "recordings", root / "features"
+    for index in range(4):
+        folder, log = write_recording(recordings / f"scene-{index:04d}", frames=230, phase=index)
+        write_feature_cache(features / f"{folder.name}.npz", log, FeatureOptions())
+    (recordings / "splits.json").write_text(json.dumps({"train": ["scene-0000", "scene-0001"], "val": ["scene-0002"], "test": ["scene-0003"]}))
+    return ["--recordings", str(recordings), "--features", str(features), "--cache", str(root / "cache"), "--quiet"]
+
+
+@pytest.mark.slow
+def test_windows_train_evaluate_export(tmp_path, write_recording, capsys):
+    data = _make_data(tmp_path, write_recording)
+    assert main(["windows", *data]) == 0
+    counts = json.loads(capsys.readouterr().out)
+    assert counts["train"]["scenes"] == 2 and counts["train"]["carrier_not_in_view"] == counts["train"]["windows"]
+
+    run = tmp_path / "run"
+    assert main(["train", *data, "--out", str(run), "--epochs", "2", "--hidden", "8", "--threads", "1"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["best_epoch"] in (1, 2) and (run / "training_curve.png").is_file()
+
+    report = tmp_path / "report.md"
+    assert main(["evaluate", *data, "--checkpoint", str(run / "best.pt"), "--baselines", "--report", str(report)]) == 0
+    text = report.read_text()
+    assert "| ours (torch fp32) |" in text and "| 6) 2D optical flow" in text and "simulated" in text
+    assert json.loads(report.with_suffix(".json").read_text())["simulated"] is True
+
+    models = tmp_path / "models"
+    assert main(["export", *data, "--checkpoint", str(run / "best.pt"), "--out", str(models)]) == 0
+    assert (models / IMU_INT8).is_file() and (models / VISUAL_INT8).is_file()
+    card = json.loads((models / "model_card.json").read_text())
+    assert card["training"]["simulated"] is True and card["training"]["scenes"] == {"train": 2, "val": 1, "test": 1}
+
+
+def test_help_lists_the_commands(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("windows", "train", "evaluate", "export"):
+        assert command in out

@@ -1,0 +1,122 @@
+"""``python -m training``: build windows, train, evaluate (Table II + ablations), export ONNX + card.
+
+Typical run on simulated recordings (feature caches from the vehicle SDK beside them)::
+
+    python -m training windows  --recordings /work/cache/sim --features /work/cache/features
+    python -m training train    --recordings /work/cache/sim --features /work/cache/features --out /work/cache/run
+    python -m training evaluate --recordings /work/cache/sim --features /work/cache/features \\
+        --checkpoint /work/cache/run/best.pt --baselines --ablations window lowpass
+    python -m training export   --recordings /work/cache/sim --features /work/cache/features \\
+        --checkpoint /work/cache/run/best.pt --out models
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from training.augment import AugmentConfig
+from training.config import EncoderConfig, TrainConfig, WindowConfig
+
+DEFAULT_CACHE = Path("/work/cache/training")
+
+
+def _data_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--recordings", type=Path, required=True,
+                        help="folder of recording folders (scene.json, frames.csv, imu/, truth.json); "
+                             "an optional splits.json fixes the train/val/test scenes")
+    parser.add_argument("--features", type=Path, required=True,
+                        help="folder of vehicle_sdk feature caches, one <scene>.npz per recording")
+    parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE,
+                        help=f"where window sets are cached, outside the repository (default {DEFAULT_CACHE})")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m training", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    window, encoder, config = WindowConfig(), EncoderConfig(), TrainConfig()
+
+    windows = commands.add_parser("windows", help="cut every split into windows and print the counts")
+    _data_arguments(windows)
+    windows.add_argument("--frames", type=int, default=window.frames, help="window length T in frames")
+
+    training = commands.add_parser("train", help="train both encoders; best checkpoint, history, curve PNG")
+    _data_arguments(training)
+    training.add_argument("--out", type=Path, required=True, help="run folder (best.pt, history.json, training_curve.png)")
+    training.add_argument("--frames", type=int, default=window.frames, help="window length T in frames")
+    training.add_argument("--epochs", type=int, default=config.epochs)
+    training.add_argument("--batch-size", type=int, default=config.batch_size)
+    training.add_argument("--learning-rate", type=float, default=config.learning_rate)
+    training.add_argument("--margin", type=float, default=config.margin_kappa, help="triplet margin κ")
+    training.add_argument("--positive-weight", type=float, default=config.positive_weight,
+                          help="weight of the positive-pair L2 term")
+    training.add_argument("--hidden", type=int, default=encoder.hidden_size, help="LSTM width = embedding size per step")
+    training.add_argument("--alpha", type=float, default=encoder.alpha, help="weight of the shoulder branch")
+    training.add_argument("--beta", type=float, default=encoder.beta, help="weight of the box-size branch")
+    training.add_argument("--hard-negatives", action="store_true", help="nearest other person as the negative")
+    training.add_argument("--no-augment", action="store_true", help="train without any augmentation")
+    training.add_argument("--cutoff-hz", type=float, default=None, help="phone low-pass cut-off (default the phone SDK's)")
+    training.add_argument("--threads", type=int, default=config.threads, help="torch CPU threads (shared machine: 1-2)")
+    training.add_argument("--seed", type=int, default=config.seed)
+
+    evaluate = commands.add_parser("evaluate", help="Table II on the test split for the model and baselines; ablations")
+    _data_arguments(evaluate)
+    evaluate.add_argument("--checkpoint", type=Path, required=True)
+    evaluate.add_argument("--baselines", action="store_true", help="also score baselines 1-4 and train and score 6")
+    evaluate.add_argument("--ablations", nargs="*", default=[], choices=["window", "lowpass"],
+                          help="retrain and score per window length (100/150/180/200) or with/without low-pass")
+    evaluate.add_argument("--ablation-epochs", type=int, default=10)
+    evaluate.add_argument("--report", type=Path, default=None, help="write the markdown tables here (and .json beside)")
+
+    exporting = commands.add_parser("export", help="ONNX fp32 + int8 and the model card, measured on the test split")
+    _data_arguments(exporting)
+    exporting.add_argument("--checkpoint", type=Path, required=True)
+    exporting.add_argument("--out", type=Path, default=Path("models"), help="destination folder (default models/)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    import torch
+
+    from training import commands
+
+    torch.set_num_threads(getattr(args, "threads", 2))
+    paths = commands.DataPaths(args.recordings, args.features, args.cache)
+    progress = not args.quiet
+    if args.command == "windows":
+        print(json.dumps(commands.describe_windows(paths, WindowConfig(frames=args.frames)), indent=1))
+    elif args.command == "train":
+        from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+
+        summary = commands.run_train(
+            paths, args.out, WindowConfig(frames=args.frames),
+            EncoderConfig(hidden_size=args.hidden, alpha=args.alpha, beta=args.beta),
+            TrainConfig(margin_kappa=args.margin, positive_weight=args.positive_weight, epochs=args.epochs,
+                        batch_size=args.batch_size, learning_rate=args.learning_rate, seed=args.seed,
+                        threads=args.threads, hard_negatives=args.hard_negatives),
+            AugmentConfig.off() if args.no_augment else AugmentConfig(),
+            args.cutoff_hz if args.cutoff_hz is not None else DEFAULT_CUTOFF_HZ,
+            progress,
+        )
+        print(json.dumps(summary, indent=1))
+    elif args.command == "evaluate":
+        text, results = commands.run_evaluate(paths, args.checkpoint, args.baselines, tuple(args.ablations),
+                                              args.ablation_epochs, progress)
+        print(text)
+        if args.report is not None:
+            args.report.parent.mkdir(parents=True, exist_ok=True)
+            args.report.write_text(text)
+            args.report.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+    elif args.command == "export":
+        card = commands.run_export(paths, args.checkpoint, args.out, progress)
+        print(json.dumps({"out": str(args.out), "accuracy": card["accuracy"]}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

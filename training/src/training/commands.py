@@ -1,0 +1,177 @@
+"""What ``python -m training windows|train|evaluate|export`` do, as plain functions over paths.
+
+All results written here are on simulated data and say so.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+
+from training.augment import AugmentConfig
+from training.baselines.flow_regression import train_flow_regression
+from training.config import EncoderConfig, TrainConfig, WindowConfig
+from training.dataset import SPLITS, load_split, scene_split
+from training.evaluation import AccuracyTable, markdown_table, random_guess, score
+from training.export import export, git_commit
+from training.segments import SegmentCounts
+from training.train import Checkpoint, evaluate_torch, train
+from training.windows import WindowSet
+
+# Above it the 100 Hz pipeline's low-pass passes practically everything (Nyquist is 50 Hz).
+NO_LOW_PASS_CUTOFF_HZ = 45.0
+WINDOW_ABLATION_FRAMES = (100, 150, 180, 200)
+
+
+@dataclass(frozen=True)
+class DataPaths:
+    """Where recordings, their vehicle-SDK feature caches and the window cache live."""
+
+    recordings: Path
+    features: Path
+    cache: Path
+
+
+def load_splits(
+    paths: DataPaths, window: WindowConfig, cutoff_hz: float = DEFAULT_CUTOFF_HZ, which: tuple[str, ...] = SPLITS,
+    progress: bool = True,
+) -> dict[str, tuple[WindowSet, SegmentCounts]]:
+    """The window set and counts of each split, by scene."""
+    split = scene_split(paths.recordings)
+    return {
+        name: load_split(paths.recordings, split[name], paths.features, paths.cache, window, cutoff_hz, progress)
+        for name in which
+    }
+
+
+def describe_windows(paths: DataPaths, window: WindowConfig) -> dict[str, object]:
+    """Scenes, windows, samples and exclusions per split."""
+    split = scene_split(paths.recordings)
+    out: dict[str, object] = {}
+    for name, (windows, counts) in load_splits(paths, window).items():
+        out[name] = {"scenes": len(split[name]), "samples_by_candidates": _samples_by_n(windows), **counts.to_json()}
+    return out
+
+
+def _samples_by_n(windows: WindowSet) -> dict[str, int]:
+    table = score(windows, [[0.0] * len(windows.candidate_tracks(q)) for q in range(windows.sample_count)])
+    return {**table.total, "1": table.single_candidate_excluded}
+
+
+def training_provenance(paths: DataPaths, counts: dict[str, SegmentCounts], seconds: float | None = None) -> dict[str, object]:
+    """The model card's ``training`` section."""
+    split = scene_split(paths.recordings)
+    return {
+        "data": f"simulated scenes from training.sim under {paths.recordings}",
+        "simulated": True,
+        "commit": git_commit(Path(__file__).resolve().parents[3]),
+        "scenes": {name: len(split[name]) for name in SPLITS},
+        "counts": {name: c.to_json() for name, c in counts.items()},
+        "train_seconds": seconds,
+    }
+
+
+def run_train(
+    paths: DataPaths, out_dir: Path, window: WindowConfig, encoder: EncoderConfig, config: TrainConfig,
+    augment: AugmentConfig, cutoff_hz: float = DEFAULT_CUTOFF_HZ, progress: bool = True,
+) -> dict[str, object]:
+    """Train on the train split, select on val; returns a summary (also written as ``summary.json``)."""
+    data = load_splits(paths, window, cutoff_hz, ("train", "val"), progress)
+    (train_windows, train_counts), (val_windows, val_counts) = data["train"], data["val"]
+    provenance = training_provenance(paths, {"train": train_counts, "val": val_counts})
+    result = train(train_windows, val_windows, out_dir, window, encoder, config, augment,
+                   {"training": provenance, "cutoff_hz": cutoff_hz}, progress)
+    summary = {
+        "checkpoint": str(result.checkpoint),
+        "best_epoch": result.best_epoch,
+        "val": result.best_val.to_json(),
+        "train_seconds": result.seconds,
+        "train_samples": int(train_windows.sample_count),
+        "simulated": True,
+    }
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def run_evaluate(
+    paths: DataPaths, checkpoint_path: Path, baselines: bool, ablations: tuple[str, ...], ablation_epochs: int,
+    progress: bool = True,
+) -> tuple[str, dict[str, object]]:
+    """Table II on the test split for the model and the baselines, plus the requested ablations.
+
+    Returns (markdown, JSON-ready results).
+    """
+    checkpoint = Checkpoint.load(checkpoint_path)
+    cutoff = float(checkpoint.extra.get("cutoff_hz", DEFAULT_CUTOFF_HZ))
+    data = load_splits(paths, checkpoint.window, cutoff, ("train", "test"), progress)
+    train_windows, test_windows = data["train"][0], data["test"][0]
+    rows: dict[str, AccuracyTable] = {"random guess": random_guess(test_windows)}
+    if baselines:
+        rows.update(_handcrafted_rows(test_windows))
+        flow = train_flow_regression(train_windows, checkpoint.window, checkpoint.encoder, checkpoint.train,
+                                     progress=progress)
+        rows["6) 2D optical flow (IMU regressed to flow)"] = score(test_windows, flow.distances(test_windows))
+    rows["ours (torch fp32)"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, test_windows,
+                                               checkpoint.normalisation)
+    text = "### Table II layout (simulated test split)\n\n" + markdown_table(rows)
+    results: dict[str, object] = {"simulated": True, "table": {name: t.to_json() for name, t in rows.items()},
+                                  "test_counts": data["test"][1].to_json()}
+    for ablation in ablations:
+        ablation_rows = _ablation(paths, checkpoint, ablation, ablation_epochs, progress)
+        text += f"\n### Ablation: {ablation} (each row retrained for {ablation_epochs} epochs, simulated test split)\n\n"
+        text += markdown_table(ablation_rows)
+        results[f"ablation_{ablation}"] = {name: t.to_json() for name, t in ablation_rows.items()}
+    return text, results
+
+
+def _handcrafted_rows(test_windows: WindowSet) -> dict[str, AccuracyTable]:
+    """Baselines 1-4 from :mod:`training.baselines.handcrafted` when that module provides them."""
+    try:
+        from training.baselines import handcrafted
+    except ImportError:
+        return {}
+    methods = getattr(handcrafted, "METHODS", {})
+    return {name: score(test_windows, method(test_windows)) for name, method in methods.items()}
+
+
+def _ablation(paths: DataPaths, checkpoint: Checkpoint, ablation: str, epochs: int, progress: bool) -> dict[str, AccuracyTable]:
+    config = replace(checkpoint.train, epochs=epochs)
+    rows: dict[str, AccuracyTable] = {}
+    if ablation == "window":
+        settings = [(f"T = {frames} frames", replace(checkpoint.window, frames=frames), DEFAULT_CUTOFF_HZ)
+                    for frames in WINDOW_ABLATION_FRAMES]
+    elif ablation == "lowpass":
+        settings = [(f"low-pass {DEFAULT_CUTOFF_HZ:g} Hz (a_LPF, ω_LPF)", checkpoint.window, DEFAULT_CUTOFF_HZ),
+                    (f"no low-pass (cut-off {NO_LOW_PASS_CUTOFF_HZ:g} Hz) (a, ω)", checkpoint.window, NO_LOW_PASS_CUTOFF_HZ)]
+    else:
+        raise ValueError(f"unknown ablation {ablation!r} (window, lowpass)")
+    for name, window, cutoff in settings:
+        data = load_splits(paths, window, cutoff, SPLITS, progress)
+        out_dir = paths.cache / "ablations" / f"{ablation}-{window.frames}-{cutoff:g}"
+        result = train(data["train"][0], data["val"][0], out_dir, window, checkpoint.encoder, config,
+                       AugmentConfig(), {"cutoff_hz": cutoff}, progress)
+        trained = Checkpoint.load(result.checkpoint)
+        rows[name] = evaluate_torch(trained.imu_encoder, trained.visual_encoder, data["test"][0], trained.normalisation)
+    return rows
+
+
+def run_export(paths: DataPaths, checkpoint_path: Path, out_dir: Path, progress: bool = True) -> dict:
+    """Export fp32 + int8 into ``out_dir`` with a card measured on the test split."""
+    checkpoint = Checkpoint.load(checkpoint_path)
+    cutoff = float(checkpoint.extra.get("cutoff_hz", DEFAULT_CUTOFF_HZ))
+    test_windows, test_counts = load_splits(paths, checkpoint.window, cutoff, ("test",), progress)["test"]
+    training = dict(checkpoint.extra.get("training", {}))
+    training.setdefault("data", "simulated")
+    training.setdefault("simulated", True)
+    training.setdefault("commit", "unknown")
+    training["checkpoint_epoch"] = checkpoint.extra.get("epoch")
+    training["train_config"] = asdict(checkpoint.train)
+    training["test_counts"] = test_counts.to_json()
+    started = time.monotonic()
+    card = export(checkpoint_path, out_dir, test_windows, training)
+    card["export_seconds"] = time.monotonic() - started
+    return card
