@@ -12,7 +12,7 @@ also simply be absent from the arrays; a missing stretch is found from the spaci
 Output sample k lies at ``t0_utc_ns + k * (t1_utc_ns - t0_utc_ns) // (n_samples - 1)`` (both ends
 included: a 150-frame window from the first frame's stamp to the last frame's gives 3 IMU samples per
 frame). Each is linearly interpolated between its two neighbouring measurements. It is a *gap* when
-a neighbour is missing, marked as a gap, not finite, or when the neighbours are further apart than
+a neighbour is missing, marked as a gap, not finite (in float32), or when the neighbours are further apart than
 ``max_step_ns``; gap samples are filled by linear interpolation across the gap (held flat at the ends,
 zero when the window holds no measurement at all) so that an encoder gets finite numbers, and are
 reported in ``ImuWindow.is_gap`` so the caller decides whether the window is usable.
@@ -82,7 +82,8 @@ def imu_window(
     """Resample the series (``utc_ns`` [N], ``samples`` [N, 6], ``is_gap`` [N] or None) onto the window.
 
     Raises :class:`ImuWindowError` when the arrays are not a series (wrong shapes, times not strictly
-    increasing) or the window is empty. Non-finite values are treated as gaps, never propagated.
+    increasing) or the window is empty. Values that are not finite in float32 are treated as gaps, never
+    propagated.
     """
     times = np.asarray(utc_ns)
     values = np.asarray(samples, dtype=np.float64)
@@ -98,7 +99,10 @@ def imu_window(
         raise ImuWindowError("utc_ns must be strictly increasing")
     out_times = window_times_utc_ns(t0_utc_ns, t1_utc_ns, n_samples)
 
-    measured = ~gap & np.all(np.isfinite(values), axis=1)
+    # Beyond float32's range a value cannot be represented in the output: as bad as NaN.
+    with np.errstate(over="ignore", invalid="ignore"):
+        representable = np.all(np.isfinite(values) & (np.abs(values) <= np.finfo(np.float32).max), axis=1)
+    measured = ~gap & representable
     out = np.zeros((n_samples, IMU_CHANNELS), dtype=np.float32)
     out_gap = np.ones(n_samples, dtype=bool)
     if not measured.any():
