@@ -11,12 +11,14 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
 from phone_sdk.recording import write_recording_csv
 from phone_sdk.samples import physical_acceleration_to_core_motion_g
 from vehicle_sdk.features import PerceptionLog, PerceptionLogBuilder
+from vehicle_sdk.perception.recording import write_frames_csv
 
 from training.config import WindowConfig
 from training.windows import TrackFeatures, Window, WindowSet
@@ -55,17 +57,35 @@ def synthetic_log(frames: int = 260, phase: float = 0.0) -> PerceptionLog:
     return builder.build()
 
 
-def write_recording(folder: Path, frames: int = 260, phase: float = 0.0) -> tuple[Path, PerceptionLog]:
+def write_frames(folder: Path, log: PerceptionLog, scale: float = 1.0) -> None:
+    """frames.csv and frames/*.png: a bright box per track (with a moving dark spot) on grey, at ``scale``."""
+    width, height = int(log.size_px[0] * scale), int(log.size_px[1] * scale)
+    write_frames_csv(folder / "frames.csv", log.frame_utc_ns)
+    (folder / "frames").mkdir(parents=True, exist_ok=True)
+    for frame in range(log.frame_count):
+        image = np.full((height, width, 3), 40, np.uint8)
+        for row in np.flatnonzero(log.track_frame == frame):
+            x0, y0, x1, y1 = (log.track_xyxy_px[row] * scale).astype(int)
+            cv2.rectangle(image, (x0, y0), (x1, y1), (200, 200, 200), -1)
+            cv2.circle(image, (x0 + int((10 + frame % 20) * scale), y0 + int(40 * scale)), max(1, int(6 * scale)), (0, 0, 0), -1)
+        cv2.imwrite(str(folder / "frames" / f"{frame:06d}.png"), image)
+
+
+def write_recording(folder: Path, frames: int = 260, phase: float = 0.0, video_scale: float | None = None) -> tuple[Path, PerceptionLog]:
     """A recording folder (scene.json, imu/phone-{a,b,c}.csv, truth.json) and its perception log.
 
     phone-a (moving) is carried by track 1, phone-b (still) by track 2, phone-c by a track never in view.
+    With ``video_scale`` the folder also gets frames.csv and PNG frames at that scale of the log's size.
     """
     write_phone(folder, "phone-a", moving=True, seconds=frames / 30 + 3)
     write_phone(folder, "phone-b", moving=False, seconds=frames / 30 + 3)
     write_phone(folder, "phone-c", moving=True, seconds=frames / 30 + 3)
     (folder / "scene.json").write_text(json.dumps({"format": "rendezvous-recording/1", "fps": 30, "width": 690, "height": 388}))
     (folder / "truth.json").write_text(json.dumps({"carriers": {"phone-a": 1, "phone-b": 2, "phone-c": 99}}))
-    return folder, synthetic_log(frames, phase)
+    log = synthetic_log(frames, phase)
+    if video_scale is not None:
+        write_frames(folder, log, video_scale)
+    return folder, log
 
 
 def _smooth(rng: np.random.Generator, length: int, channels: int) -> np.ndarray:

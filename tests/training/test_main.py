@@ -12,7 +12,7 @@ from training.export import IMU_INT8, VISUAL_INT8
 def _make_data(root, write_recording):
     recordings, features = root / "recordings", root / "features"
     for index in range(4):
-        folder, log = write_recording(recordings / f"scene-{index:04d}", frames=230, phase=index)
+        folder, log = write_recording(recordings / f"scene-{index:04d}", frames=230, phase=index, video_scale=0.2)
         write_feature_cache(features / f"{folder.name}.npz", log, FeatureOptions())
     (recordings / "splits.json").write_text(json.dumps({"train": ["scene-0000", "scene-0001"], "val": ["scene-0002"], "test": ["scene-0003"]}))
     return ["--recordings", str(recordings), "--features", str(features), "--cache", str(root / "cache"), "--quiet"]
@@ -34,6 +34,7 @@ def test_windows_train_evaluate_export(tmp_path, write_recording, capsys):
     assert main(["evaluate", *data, "--checkpoint", str(run / "best.pt"), "--baselines", "--report", str(report)]) == 0
     text = report.read_text()
     assert "| ours (torch fp32) |" in text and "| 6) 2D optical flow" in text and "simulated" in text
+    assert "| 5) 3D orientation (small CNN from scratch" in text
     assert json.loads(report.with_suffix(".json").read_text())["simulated"] is True
 
     models = tmp_path / "models"

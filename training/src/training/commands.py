@@ -11,11 +11,13 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+from tqdm import tqdm
 
 from training.augment import AugmentConfig
+from training.baselines import orientation_cnn
 from training.baselines.flow_regression import train_flow_regression
 from training.config import EncoderConfig, TrainConfig, WindowConfig
-from training.dataset import SPLITS, load_split, scene_split
+from training.dataset import SPLITS, feature_cache_path, load_split, scene_split
 from training.evaluation import AccuracyTable, markdown_table, random_guess, score
 from training.export import export, git_commit
 from training.segments import SegmentCounts
@@ -115,6 +117,7 @@ def run_evaluate(
         flow = train_flow_regression(train_windows, checkpoint.window, checkpoint.encoder, checkpoint.train,
                                      progress=progress)
         rows["6) 2D optical flow (IMU regressed to flow)"] = score(test_windows, flow.distances(test_windows))
+        rows[orientation_cnn.LABEL] = score(test_windows, _orientation_baseline(paths, train_windows, progress).distances(test_windows))
     rows["ours (torch fp32)"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, test_windows,
                                                checkpoint.normalisation)
     text = "### Table II layout (simulated test split)\n\n" + markdown_table(rows)
@@ -126,6 +129,16 @@ def run_evaluate(
         text += markdown_table(ablation_rows)
         results[f"ablation_{ablation}"] = {name: t.to_json() for name, t in ablation_rows.items()}
     return text, results
+
+
+def _orientation_baseline(paths: DataPaths, train_windows: WindowSet, progress: bool) -> orientation_cnn.OrientationBaseline:
+    split = scene_split(paths.recordings)
+    crops = {
+        scene: orientation_cnn.load_scene_crops(paths.recordings / scene, feature_cache_path(paths.features, scene),
+                                                paths.cache / "crops")
+        for scene in tqdm(split["train"] + split["test"], desc="crops", unit="scene", disable=not progress, leave=False)
+    }
+    return orientation_cnn.train_orientation(train_windows, crops, progress=progress)
 
 
 def _handcrafted_rows(test_windows: WindowSet) -> dict[str, AccuracyTable]:
