@@ -40,7 +40,8 @@ class VehicleReceiverOptions:
     """How a :class:`VehicleReceiver` connects and what it enforces.
 
     ``keys`` (or ``key_file``, written by ``python -m vehicle_sdk keygen``) is the vehicle's identity.
-    ``rides`` are followed from the start; more can be followed later. ``connect_endpoints`` /
+    ``rides`` are followed from the start; more can be followed later. ``mode`` is Zenoh's (peer,
+    client, router); None keeps the config file's, or peer without a file. ``connect_endpoints`` /
     ``listen_endpoints`` are Zenoh locators (``tcp/127.0.0.1:7447``, ``tls/...``); ``zenoh_config_file``
     is a full Zenoh JSON5 config (TLS, credentials) to start from. ``lease_ms`` bounds how long a
     vanished phone goes unnoticed. ``debug_recording_dir`` switches on the only disk writes there are.
@@ -49,7 +50,7 @@ class VehicleReceiverOptions:
     keys: VehicleKeys | None = None
     key_file: Path | None = None
     rides: tuple[str, ...] = ()
-    mode: str = "peer"
+    mode: str | None = None
     connect_endpoints: tuple[str, ...] = ()
     listen_endpoints: tuple[str, ...] = ()
     zenoh_config_file: Path | None = None
@@ -75,7 +76,8 @@ class VehicleReceiverOptions:
     def zenoh_config(self) -> zenoh.Config:
         """The session's Zenoh config (the settings of ../shared/notes/zenoh.md over the file, if any)."""
         config = zenoh.Config.from_file(str(self.zenoh_config_file)) if self.zenoh_config_file else zenoh.Config()
-        config.insert_json5("mode", f'"{self.mode}"')
+        if self.mode is not None or self.zenoh_config_file is None:
+            config.insert_json5("mode", f'"{self.mode or "peer"}"')
         if self.connect_endpoints:
             config.insert_json5("connect/endpoints", _json_list(self.connect_endpoints))
         if self.listen_endpoints:

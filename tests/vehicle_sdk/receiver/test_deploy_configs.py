@@ -1,0 +1,112 @@
+"""examples/deploy: a router (the Python wheel in router mode, its own process) with mTLS and the
+rendered ACL; each vehicle sees its own ride's keys and nothing of the others, and a client without a
+certificate cannot connect at all."""
+
+import importlib.util
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+from shared_proto.keys import grant_key, imu_key
+
+from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
+
+pytestmark = pytest.mark.slow
+DEPLOY = Path(__file__).resolve().parents[3] / "examples" / "deploy"
+
+
+def _module(name):
+    spec = importlib.util.spec_from_file_location(name, DEPLOY / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+make_certs = _module("make_certs")
+make_router_config = _module("make_router_config")
+
+
+def test_the_committed_examples_are_what_the_script_renders():
+    assignments = {"vehicle-7": ["ride-A"], "vehicle-9": ["ride-B"]}
+    certs = Path("certs")
+    expected = {
+        "router.json5": make_router_config.render(
+            make_router_config.router_config(["tls/0.0.0.0:7447"], certs, assignments),
+            "Rendezvous router: mTLS, ACL by certificate common name, one rule per ride",
+        ),
+        "vehicle-7.json5": make_router_config.render(
+            make_router_config.client_config(["tls/127.0.0.1:7447"], certs, "vehicle-7"),
+            "Zenoh client config of vehicle-7 (mTLS to the router)",
+        ),
+    }
+    for name, text in expected.items():
+        assert (DEPLOY / name).read_text() == text, name
+
+
+def _write(path, config, title="test"):
+    path.write_text(make_router_config.render(config, title))
+    return path
+
+
+@pytest.fixture
+def deployment(tmp_path, net):
+    certs = tmp_path / "certs"
+    names = ["vehicle-7", "vehicle-9", "rider-ride-A", "rider-ride-B"]
+    make_certs.make_certs(certs, names, ["127.0.0.1", "localhost"], days=1)
+    endpoint = f"tls/127.0.0.1:{net.free_port()}"
+    assignments = {"vehicle-7": ["ride-A"], "vehicle-9": ["ride-B"]}
+    router_file = _write(tmp_path / "router.json5", make_router_config.router_config([endpoint], certs, assignments))
+    router = subprocess.Popen(
+        [sys.executable, str(DEPLOY / "run_router.py"), str(router_file)], stdout=subprocess.PIPE, text=True
+    )
+    assert "up" in router.stdout.readline()
+    clients = {
+        name: _write(tmp_path / f"{name}.json5", make_router_config.client_config([endpoint], certs, name))
+        for name in names
+    }
+    yield endpoint, certs, clients
+    router.terminate()
+    router.wait(timeout=10)
+
+
+def test_a_vehicle_sees_only_its_rides_keys(deployment, wire, net, vehicle, other_vehicle):
+    endpoint, certs, clients = deployment
+    rider_a = zenoh.open(zenoh.Config.from_file(str(clients["rider-ride-A"])))
+    rider_b = zenoh.open(zenoh.Config.from_file(str(clients["rider-ride-B"])))
+    spy_9 = zenoh.open(zenoh.Config.from_file(str(clients["vehicle-9"])))
+    seen_by_9 = []
+    spy_9.declare_subscriber("rendezvous/v1/ride/ride-A/**", lambda sample: seen_by_9.append(sample))
+    own_b = []
+    spy_9.declare_subscriber("rendezvous/v1/ride/ride-B/**", lambda sample: own_b.append(sample))
+
+    now = time.time_ns()
+    grant_a = wire.make_grant(vehicle.public_key, "ride-A", not_before_utc_ns=now - now % wire.PERIOD_NS)
+    rider_a.declare_queryable(
+        grant_key("ride-A", grant_a.grant_id), lambda q: q.reply(grant_key("ride-A", grant_a.grant_id), grant_a.consent_message)
+    )
+    options = VehicleReceiverOptions(keys=vehicle, rides=("ride-A",), zenoh_config_file=clients["vehicle-7"])
+    with VehicleReceiver(options) as receiver:
+        assert net.wait_until(lambda: receiver.grants("ride-A") == [grant_a.grant_id]), "grant fetched through the router"
+        publisher = rider_a.declare_publisher(imu_key("ride-A", grant_a.grant_id))
+        assert net.wait_until(lambda: publisher.matching_status.matching)
+        for first in range(0, 100, 10):
+            publisher.put(grant_a.batch(first))
+            rider_b.put("rendezvous/v1/ride/ride-B/imu/" + "00" * 16, b"ride B traffic")
+        held = lambda: len(receiver.core.buffered_samples("ride-A", grant_a.grant_id)[0])
+        assert net.wait_until(lambda: held() == 100)
+        assert net.wait_until(lambda: len(own_b) == 10), "vehicle-9 does get its own ride"
+        assert seen_by_9 == [], "vehicle-9 saw ride A's keys"
+        assert receiver.rejection_counts() == {}
+    for session in (rider_a, rider_b, spy_9):
+        session.close()
+
+
+def test_a_client_without_a_certificate_is_refused(deployment, tmp_path):
+    endpoint, certs, _ = deployment
+    config = make_router_config.client_config([endpoint], certs, "nobody")
+    del config["transport"]["link"]["tls"]["connect_certificate"], config["transport"]["link"]["tls"]["connect_private_key"]
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(zenoh.Config.from_file(str(_write(tmp_path / "nobody.json5", config))))
