@@ -4,7 +4,8 @@ Resamples every real recording in ../shared/data/real_imu onto the 100 Hz grid (
 estimates each axis's power spectral density (Welch: 4 s Hann windows, half overlap), and reports
 per recording and signal: the frequency below which 95% and 99% of the variance lies, the noise
 floor (median PSD over 35-50 Hz) and the highest frequency where the PSD still stands 10 dB
-above that floor. Writes docs/phone_sdk_spectra.png.
+above that floor; then, for candidate cut-offs, the share of each signal's variance that the
+second-order Butterworth keeps. Writes docs/phone_sdk_spectra.png.
 
     .venv/bin/python benchmarks/phone_sdk_spectra.py [--real-imu ../shared/data/real_imu]
 """
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from phone_sdk.filters import Biquad
 from phone_sdk.grid import GridResampler, concatenate
 from phone_sdk.recording import AndroidRecording, real_recordings
 from phone_sdk.samples import FixedBootClock, from_android, from_core_motion
@@ -56,6 +58,7 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
+    spectra: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
     print("| recording | signal | 95% of variance below | 99% below | noise floor | last 10 dB above floor |")
     print("|---|---|---|---|---|---|")
     for name, recording in real_recordings(args.real_imu).items():
@@ -64,6 +67,7 @@ def main() -> None:
             frequency, psd = welch(grid[:, columns.start])
             for column in range(columns.start + 1, columns.stop):
                 psd = psd + welch(grid[:, column])[1]
+            spectra[(name, signal)] = (frequency, psd)
             cumulative = np.cumsum(psd) / psd.sum()
             floor = np.median(psd[frequency >= 35])
             above = frequency[psd > 10 * floor]
@@ -74,6 +78,16 @@ def main() -> None:
             axis.semilogy(frequency, psd, label=name.replace("Guillaume_", "").replace("_NoDist", ""))
             axis.set_title(f"{signal}, sum of 3 axes")
             axis.set_ylabel(unit)
+    print("\n| cut-off | variance kept, per recording and signal | gain at 15 Hz |")
+    print("|---|---|---|")
+    for cutoff_hz in (5.0, 8.0, 10.0, 15.0):
+        biquad = Biquad.butterworth_low_pass(cutoff_hz, RATE_HZ)
+        kept = {
+            f"{name.replace('Guillaume_', '')} {signal}": (biquad.gain(frequency, RATE_HZ) ** 2 * psd).sum() / psd.sum()
+            for (name, signal), (frequency, psd) in spectra.items()
+        }
+        gain_db = 20 * np.log10(biquad.gain(np.array([15.0]), RATE_HZ)[0])
+        print(f"| {cutoff_hz:g} Hz | " + ", ".join(f"{key} {value:.3f}" for key, value in kept.items()) + f" | {gain_db:.1f} dB |")
     for axis in axes:
         axis.axvline(8.0, color="k", linestyle="--", linewidth=1)
         axis.set_xlabel("frequency (Hz)")
