@@ -2,12 +2,14 @@
 
 Typical run on simulated recordings (feature caches from the vehicle SDK beside them)::
 
-    python -m training windows  --recordings /work/cache/sim --features /work/cache/features
-    python -m training train    --recordings /work/cache/sim --features /work/cache/features --out /work/cache/run
-    python -m training evaluate --recordings /work/cache/sim --features /work/cache/features \\
-        --checkpoint /work/cache/run/best.pt --baselines --ablations window lowpass
-    python -m training export   --recordings /work/cache/sim --features /work/cache/features \\
-        --checkpoint /work/cache/run/best.pt --out models
+    python -m training windows  --recordings /work/cache/sim
+    python -m training train    --recordings /work/cache/sim --out /work/cache/run
+    python -m training evaluate --recordings /work/cache/sim --checkpoint /work/cache/run/best.pt \\
+        --baselines --ablations window lowpass --report docs/training_results.md
+    python -m training export   --recordings /work/cache/sim --checkpoint /work/cache/run/best.pt --out models
+
+Feature caches come from the vehicle SDK (python -m vehicle_sdk features RECORDING_DIR writes
+RECORDING_DIR/features.npz); --features names a folder of <scene>.npz instead.
 """
 
 from __future__ import annotations
@@ -25,10 +27,11 @@ DEFAULT_CACHE = Path("/work/cache/training")
 
 def _data_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recordings", type=Path, required=True,
-                        help="folder of recording folders (scene.json, frames.csv, imu/, truth.json); "
-                             "an optional splits.json fixes the train/val/test scenes")
-    parser.add_argument("--features", type=Path, required=True,
-                        help="folder of vehicle_sdk feature caches, one <scene>.npz per recording")
+                        help="folder of recording folders (scene.json, frames.csv, imu/, truth.json), up to two "
+                             "levels deep; the simulator's manifest.json or a splits.json fixes the split")
+    parser.add_argument("--features", type=Path, default=None,
+                        help="folder of vehicle_sdk feature caches, <scene>.npz per recording (scene = path "
+                             "relative to --recordings); default: features.npz inside each recording folder")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE,
                         help=f"where window sets are cached, outside the repository (default {DEFAULT_CACHE})")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")

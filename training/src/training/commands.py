@@ -34,7 +34,7 @@ class DataPaths:
     """Where recordings, their vehicle-SDK feature caches and the window cache live."""
 
     recordings: Path
-    features: Path
+    features: Path | None
     cache: Path
 
 
@@ -134,8 +134,9 @@ def run_evaluate(
 def _orientation_baseline(paths: DataPaths, train_windows: WindowSet, progress: bool) -> orientation_cnn.OrientationBaseline:
     split = scene_split(paths.recordings)
     crops = {
-        scene: orientation_cnn.load_scene_crops(paths.recordings / scene, feature_cache_path(paths.features, scene),
-                                                paths.cache / "crops")
+        scene: orientation_cnn.load_scene_crops(paths.recordings / scene,
+                                                feature_cache_path(paths.features, paths.recordings, scene),
+                                                paths.cache / "crops", scene)
         for scene in tqdm(split["train"] + split["test"], desc="crops", unit="scene", disable=not progress, leave=False)
     }
     return orientation_cnn.train_orientation(train_windows, crops, progress=progress)

@@ -1,9 +1,11 @@
 """Splitting recordings by scene and caching each split's :class:`~training.windows.WindowSet` on disk.
 
-Splits are by scene, never by window (DESIGN.md). A ``splits.json`` beside the recordings
-(``{"train": [...], "val": [...], "test": [...]}``, scene folder names) fixes the split; without one
-the scenes are shuffled with a fixed seed and cut 70 / 10 / 20. Window sets are cached under the
-cache folder (outside the repository) keyed by the scene list and every setting that changes them.
+Splits are by scene, never by window (DESIGN.md). A scene is named by its folder's path relative to
+the recordings root. The split comes from, in order: the simulator's ``manifest.json``
+(``{"splits": {"train": [...], "validation": [...], "test": [...]}}``, written by
+``training.sim.dataset``), a ``splits.json`` (``{"train": [...], "val": [...], "test": [...]}``), or a
+seeded 70 / 10 / 20 shuffle of the recording folders. Window sets are cached under the cache folder
+(outside the repository) keyed by the scene list and every setting that changes them.
 """
 
 from __future__ import annotations
@@ -29,27 +31,39 @@ class DatasetError(ValueError):
     """Recordings or their feature caches are missing or inconsistent."""
 
 
-def recording_folders(root: Path) -> list[Path]:
-    """Recording folders (those with a scene.json) directly under ``root``, sorted by name."""
-    return sorted(p for p in root.iterdir() if (p / "scene.json").is_file())
+def recording_folders(root: Path) -> list[str]:
+    """Scene names (paths relative to ``root``) of the recording folders up to two levels below it."""
+    found = [p.parent for p in root.glob("*/scene.json")] + [p.parent for p in root.glob("*/*/scene.json")]
+    return sorted(str(p.relative_to(root)) for p in found)
+
+
+def _named_split(root: Path) -> dict[str, list[str]] | None:
+    manifest, splits = root / "manifest.json", root / "splits.json"
+    if manifest.is_file():
+        named = json.loads(manifest.read_text()).get("splits", {})
+        return {"train": list(named.get("train", [])), "val": list(named.get("validation", named.get("val", []))),
+                "test": list(named.get("test", []))}
+    if splits.is_file():
+        named = json.loads(splits.read_text())
+        return {name: list(named.get(name, [])) for name in SPLITS}
+    return None
 
 
 def scene_split(root: Path, seed: int = 0, fractions: tuple[float, float, float] = DEFAULT_FRACTIONS) -> dict[str, list[str]]:
-    """Scene names per split: from ``root/splits.json`` when present, else a seeded shuffle.
+    """Scene names per split (see the module docstring for where the split comes from).
 
     Raises:
-        DatasetError: when splits.json names a scene twice or a scene that does not exist.
+        DatasetError: when a named split puts a scene twice or names a scene that does not exist.
     """
-    scenes = [p.name for p in recording_folders(root)]
-    path = root / "splits.json"
-    if path.is_file():
-        split = {name: list(json.loads(path.read_text()).get(name, [])) for name in SPLITS}
+    scenes = recording_folders(root)
+    split = _named_split(root)
+    if split is not None:
         named = [s for names in split.values() for s in names]
         if len(named) != len(set(named)):
-            raise DatasetError(f"{path} puts a scene in more than one split")
+            raise DatasetError(f"the split in {root} puts a scene in more than one split")
         unknown = sorted(set(named) - set(scenes))
         if unknown:
-            raise DatasetError(f"{path} names scenes that are not in {root}: {unknown[:5]}")
+            raise DatasetError(f"the split in {root} names scenes that are not there: {unknown[:5]}")
         return split
     order = [scenes[i] for i in np.random.default_rng(seed).permutation(len(scenes))]
     n_val = max(1, int(round(fractions[1] * len(order)))) if len(order) >= 3 else 0
@@ -61,15 +75,18 @@ def scene_split(root: Path, seed: int = 0, fractions: tuple[float, float, float]
     }
 
 
-def feature_cache_path(features_dir: Path, scene: str) -> Path:
-    """Where the vehicle SDK's feature cache of one scene is expected."""
-    return features_dir / f"{scene}.npz"
+def feature_cache_path(features_dir: Path | None, root: Path, scene: str) -> Path:
+    """A scene's vehicle-SDK feature cache: ``features_dir/<scene>.npz`` when a folder is given,
+    else ``features.npz`` inside the recording folder (``python -m vehicle_sdk features``'s default)."""
+    if features_dir is not None:
+        return features_dir / f"{scene}.npz"
+    return root / scene / "features.npz"
 
 
-def _key(scenes: list[str], config: WindowConfig, cutoff_hz: float, features_dir: Path) -> str:
+def _key(scenes: list[str], config: WindowConfig, cutoff_hz: float, features_dir: Path | None, root: Path) -> str:
     stamps = []
     for scene in scenes:
-        cache = feature_cache_path(features_dir, scene)
+        cache = feature_cache_path(features_dir, root, scene)
         stamps.append(f"{scene}:{cache.stat().st_mtime_ns if cache.is_file() else 0}")
     text = json.dumps({"scenes": stamps, "window": asdict(config), "cutoff_hz": cutoff_hz}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -78,7 +95,7 @@ def _key(scenes: list[str], config: WindowConfig, cutoff_hz: float, features_dir
 def load_split(
     root: Path,
     scenes: list[str],
-    features_dir: Path,
+    features_dir: Path | None,
     cache_dir: Path,
     config: WindowConfig = WindowConfig(),
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
@@ -89,14 +106,15 @@ def load_split(
     Raises:
         DatasetError: when a scene has no feature cache.
     """
-    missing = [s for s in scenes if not feature_cache_path(features_dir, s).is_file()]
+    missing = [s for s in scenes if not feature_cache_path(features_dir, root, s).is_file()]
     if missing:
         raise DatasetError(
-            f"no feature cache for {len(missing)} scene(s) in {features_dir} (first: {missing[0]}); "
-            "compute them with the vehicle SDK (python -m vehicle_sdk features)"
+            f"no feature cache for {len(missing)} scene(s) (first expected at "
+            f"{feature_cache_path(features_dir, root, missing[0])}); compute them with the vehicle SDK: "
+            "python -m vehicle_sdk features RECORDING_DIR"
         )
     cache_dir.mkdir(parents=True, exist_ok=True)
-    key = _key(scenes, config, cutoff_hz, features_dir)
+    key = _key(scenes, config, cutoff_hz, features_dir, root)
     windows_path = cache_dir / f"windows-{key}.npz"
     counts_path = cache_dir / f"windows-{key}.json"
     if windows_path.is_file() and counts_path.is_file():
@@ -108,7 +126,7 @@ def load_split(
     counts = SegmentCounts()
     for scene in tqdm(scenes, desc="windows", unit="scene", disable=not progress, leave=False):
         windows, scene_counts = recording_windows(
-            root / scene, feature_log(feature_cache_path(features_dir, scene)), config, cutoff_hz
+            root / scene, feature_log(feature_cache_path(features_dir, root, scene)), config, cutoff_hz, scene
         )
         counts.add(scene_counts)
         parts.append(WindowSet.from_windows(windows, config))

@@ -80,6 +80,7 @@ def recording_windows(
     log: PerceptionLog,
     config: WindowConfig = WindowConfig(),
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    scene: str | None = None,
 ) -> tuple[list[Window], SegmentCounts]:
     """Every window of one recording with the IMU of every carrier whose track is in view.
 
@@ -88,6 +89,7 @@ def recording_windows(
         log: the recording's perception log (from its ``vehicle_sdk.features`` cache).
         config: window length, stride, margin, low-motion threshold.
         cutoff_hz: the phone pipeline's low-pass cut-off (the low-pass ablation changes it).
+        scene: the scene's name in the data set (default the folder's name).
     """
     carriers = read_carriers(folder)
     series = {device: process_csv(folder / "imu" / f"{device}.csv", cutoff_hz=cutoff_hz) for device in carriers
@@ -123,7 +125,7 @@ def recording_windows(
             counts.pairs["sample"] += 1
             if acceleration_magnitude_std_mps2(window.samples[inner]) < config.low_motion_std_mps2:
                 counts.pairs["low_motion"] += 1
-        windows.append(Window(folder.name, start, tracks, imu_by_device, carrier_by_device))
+        windows.append(Window(scene or folder.name, start, tracks, imu_by_device, carrier_by_device))
     return windows, counts
 
 

@@ -184,17 +184,17 @@ def train_orientation(
     return OrientationBaseline(model.eval(), crops_by_scene)
 
 
-def load_scene_crops(folder: Path, features_cache: Path, cache_dir: Path) -> SceneCrops:
+def load_scene_crops(folder: Path, features_cache: Path, cache_dir: Path, scene: str | None = None) -> SceneCrops:
     """The crops of one recording, cut once and kept in ``cache_dir/<scene>.crops.npz``."""
     from vehicle_sdk.features import read_feature_cache
 
     log = read_feature_cache(features_cache).log
-    path = cache_dir / f"{folder.name}.crops.npz"
+    path = cache_dir / f"{scene or folder.name}.crops.npz"
     if path.is_file() and path.stat().st_mtime_ns >= features_cache.stat().st_mtime_ns:
         with np.load(path) as data:
             crops = data["crops"]
     else:
         crops = person_crops(folder, log.track_frame, log.track_xyxy_px, log.size_px)
-        cache_dir.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, crops=crops)
     return SceneCrops.from_log(crops, log.track_id, log.track_frame)
