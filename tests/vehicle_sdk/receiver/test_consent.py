@@ -29,8 +29,7 @@ def test_a_valid_grant_opens_its_batch_key(wire, vehicle):
     grant = _verify(vehicle, test_grant)
     assert grant.grant_id == test_grant.grant_id
     assert grant.fields == {common_pb2.IMU_FIELD_ACCELERATION, common_pb2.IMU_FIELD_ROTATION_RATE}
-    nonce = b"\x00" * 12
-    assert grant.batch_aead.decrypt(nonce, grant.batch_aead.encrypt(nonce, b"x", b"ad"), b"ad") == b"x"
+    assert grant.batch_key == test_grant.batch_key
 
 
 @pytest.mark.parametrize(

@@ -98,13 +98,13 @@ def test_each_attack_is_refused_and_counted_while_valid_traffic_continues(setup,
     assert len(core.grants(RIDE)) == 2
 
 
-def test_inner_outer_sequence_mismatch_is_caught_after_authentication(setup, wire):
+def test_sequences_that_disagree_are_refused_even_when_authentic(setup, wire):
     core, good, now, _ = setup
     series = good.series(40)
     inner, _ = encode_batch(series, sequence_of(series.start_utc_ns, good.not_before_utc_ns, wire.PERIOD_NS) + 10)
     assert not core.handle_batch(RIDE, good.hex, good.seal(inner, sequence=inner.sequence - 10), now)
     assert not core.handle_batch(RIDE, good.hex, good.seal(inner), now)
-    assert core.rejections.counts() == {"sequence_mismatch": 2}
+    assert core.rejections.counts() == {"tampered": 1, "sequence_mismatch": 1}
 
 
 def test_batches_of_grants_not_held_are_never_opened(setup, wire, other_vehicle):

@@ -6,11 +6,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from cryptography.exceptions import InvalidTag
 from google.protobuf.message import DecodeError
 from phone_sdk.batch import MAX_BATCH_SAMPLES, BatchDecodeError, decode_batch
+from phone_sdk.consent import ConsentError, open_sealed_batch
 from rendezvous.v1 import common_pb2, imu_pb2
-from shared_proto.contract import NONCE_BYTES, batch_associated_data
+from shared_proto.contract import NONCE_BYTES
 
 from vehicle_sdk.imu_window import IMU_CHANNELS
 from vehicle_sdk.receiver.consent import VerifiedGrant
@@ -77,17 +77,12 @@ def open_batch(
     sequence_window.check(sealed.sequence)
     if len(sealed.nonce) != NONCE_BYTES:
         raise Rejected(RejectReason.GARBAGE, f"nonce is {len(sealed.nonce)} bytes")
-    associated = batch_associated_data(grant.ride_id, grant.grant_id, sealed.sequence)
     try:
-        plaintext = grant.batch_aead.decrypt(sealed.nonce, sealed.ciphertext, associated)
-    except (InvalidTag, ValueError) as error:
-        raise Rejected(RejectReason.TAMPERED, "ciphertext does not authenticate") from error
-    try:
-        batch = imu_pb2.ImuBatch.FromString(plaintext)
-    except (DecodeError, ValueError) as error:
-        raise Rejected(RejectReason.MALFORMED_BATCH, f"plaintext is not an ImuBatch: {error}") from error
-    if batch.sequence != sealed.sequence:
-        raise Rejected(RejectReason.SEQUENCE_MISMATCH, f"inner sequence {batch.sequence} != outer {sealed.sequence}")
+        # The phone SDK's one implementation of the envelope: authenticate (ride, grant and sequence
+        # bound in), decrypt, parse, and check the inner sequence against the outer one.
+        batch = open_sealed_batch(sealed, grant.batch_key, grant.ride_id)
+    except ConsentError as error:
+        raise Rejected(RejectReason.TAMPERED, str(error)) from error
     if batch.sample_period_ns != period_ns:
         raise Rejected(RejectReason.MALFORMED_BATCH, f"sample period {batch.sample_period_ns} ns, expected {period_ns}")
     if not 0 < batch.sample_count <= MAX_BATCH_SAMPLES:

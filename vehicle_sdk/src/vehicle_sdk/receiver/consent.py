@@ -5,20 +5,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from cryptography.exceptions import InvalidSignature, InvalidTag
+from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
-from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
-from cryptography.hazmat.primitives import hpke
 from google.protobuf.message import DecodeError
+from phone_sdk.consent import ConsentError, open_batch_key
 from rendezvous.v1 import common_pb2, consent_pb2
 from shared_proto.contract import (
-    BATCH_KEY_BYTES,
     ED25519_KEY_BYTES,
     GRANT_CONTEXT,
     GRANT_ID_BYTES,
     MAX_GRANT_VALIDITY_NS,
     REVOCATION_CONTEXT,
-    batch_key_info,
     signing_input,
 )
 
@@ -28,8 +25,6 @@ from vehicle_sdk.vehicle_keys import VehicleKeys
 KNOWN_FIELDS = frozenset({common_pb2.IMU_FIELD_ACCELERATION, common_pb2.IMU_FIELD_ROTATION_RATE})
 # Phones and vehicles both run NTP; a few seconds covers what is left without stretching "minutes".
 DEFAULT_CLOCK_TOLERANCE_NS = 5_000_000_000
-
-_HPKE_SUITE = hpke.Suite(hpke.KEM.X25519, hpke.KDF.HKDF_SHA256, hpke.AEAD.CHACHA20_POLY1305)
 
 
 @dataclass(frozen=True)
@@ -43,7 +38,7 @@ class VerifiedGrant:
     not_before_utc_ns: int
     not_after_utc_ns: int
     grant_bytes: bytes = field(repr=False)
-    batch_aead: ChaCha20Poly1305 = field(repr=False, compare=False)
+    batch_key: bytes = field(repr=False)
 
 
 def parse_consent_message(payload: bytes) -> consent_pb2.ConsentMessage:
@@ -109,13 +104,9 @@ def verify_grant(
     if now_utc_ns < grant.not_before_utc_ns - clock_tolerance_ns:
         raise Rejected(RejectReason.NOT_YET_VALID, f"valid in {grant.not_before_utc_ns - now_utc_ns} ns")
     try:
-        batch_key = _HPKE_SUITE.decrypt(
-            grant.sealed_batch_key, vehicle.encryption_private_key, info=batch_key_info(ride_id, grant.grant_id)
-        )
-    except (InvalidTag, ValueError) as error:
-        raise Rejected(RejectReason.SEALED_KEY_UNOPENABLE, "sealed batch key does not open") from error
-    if len(batch_key) != BATCH_KEY_BYTES:
-        raise Rejected(RejectReason.SEALED_KEY_UNOPENABLE, f"batch key is {len(batch_key)} bytes")
+        batch_key = open_batch_key(grant, vehicle.encryption_private_key)
+    except ConsentError as error:
+        raise Rejected(RejectReason.SEALED_KEY_UNOPENABLE, str(error)) from error
     return VerifiedGrant(
         ride_id=ride_id,
         grant_id=grant.grant_id,
@@ -124,7 +115,7 @@ def verify_grant(
         not_before_utc_ns=grant.not_before_utc_ns,
         not_after_utc_ns=grant.not_after_utc_ns,
         grant_bytes=signed.grant,
-        batch_aead=ChaCha20Poly1305(batch_key),
+        batch_key=batch_key,
     )
 
 
