@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("vehicle_sdk.receiver.cli",)
+COMMAND_MODULES = ("vehicle_sdk.receiver.cli", "vehicle_sdk.perception.features_command")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -62,7 +62,8 @@ class PerceptionLog:
         superpixel_frame: int64 [S], frame of each superpixel row.
         superpixel_track_id: int64 [S], track the superpixel belongs to.
         superpixel_id: int64 [S], the superpixel's identity (unique within its track, kept across frames).
-        superpixel_flow_px: float32 [S, 2], its mean flow (dx, dy) from this frame to the next, px/frame.
+        superpixel_flow_px: float32 [S, 2], its mean flow (dx, dy) from the previous frame to this one, px/frame
+            (a track's first frame has no rows: there is no motion to report yet).
     """
 
     frame_utc_ns: np.ndarray

@@ -1,0 +1,139 @@
+"""``python -m vehicle_sdk features RECORDING_DIR``: run the front end over a recording, write its feature cache.
+
+Uses what the folder has: ``detections.txt`` replaces the detector (and its ids the tracker, unless some
+rows are untracked), ``keypoints.csv`` replaces the pose model. A plain video file works too (frames are
+then stamped from 0 at the file's own rate).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from vehicle_sdk.features import FeatureOptions, write_feature_cache
+from vehicle_sdk.perception.detectors import PersonDetector, create_detector
+from vehicle_sdk.perception.pipeline import STAGES, FrontEnd, FrontEndOptions
+from vehicle_sdk.perception.recording import Recording, RecordingError
+from vehicle_sdk.perception.shoulders import KeepShoulders, ShoulderEstimator, create_shoulder_estimator
+from vehicle_sdk.perception.sources import FrameSource, FrameSourceError, VideoFileSource
+from vehicle_sdk.perception.trackers import RecordedTracks, Tracker, create_tracker, needs_tracker
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "features",
+        help="run detection, tracking, shoulders, flow and temporal superpixels over a recording; write features",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("source", type=Path, help="recording folder (DESIGN.md layout) or a video file")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="cache file (.npz), or an existing folder to write <source name>.npz into "
+                             "(default: RECORDING_DIR/features.npz)")
+    parser.add_argument("--detector", choices=["auto", "ssdlite", "yolo", "recorded"], default="auto",
+                        help="auto: the folder's detections.txt when it has one, else ssdlite")
+    parser.add_argument("--yolo-model", type=Path, help="YOLO-family ONNX file for --detector yolo")
+    parser.add_argument("--shoulders", choices=["auto", "blazepose", "keep"], default="auto",
+                        help="auto: keypoints.csv (or a pose-head detector's) when there, else BlazePose")
+    parser.add_argument("--detect-every", type=int, default=1, help="run the detector on every n-th frame")
+    parser.add_argument("--pose-every", type=int, default=1, help="run the pose model on every n-th frame")
+    parser.add_argument("--window", type=int, default=150, help="window length T in frames")
+    parser.add_argument("--stride", type=int, default=20, help="frames between window starts")
+    parser.add_argument("--max-gap", type=int, default=15, help="longest occlusion gap interpolated, frames")
+    parser.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(run=run)
+
+
+def _output_path(source: Path, out: Path | None) -> Path:
+    if out is None:
+        if not source.is_dir():
+            raise ValueError("--out is required when the source is a video file")
+        return source / "features.npz"
+    if out.is_dir():
+        return out / f"{source.stem if source.is_file() else source.name}.npz"
+    return out
+
+
+def build_front_end(
+    args: argparse.Namespace, recording: Recording | None, fps: float
+) -> tuple[FrontEnd, dict[str, str]]:
+    """The stages the arguments and the folder call for, and their names (for the cache's meta)."""
+    recorded = recording is not None and recording.detections is not None
+    detector_name = args.detector if args.detector != "auto" else ("recorded" if recorded else "ssdlite")
+    detector: PersonDetector
+    if detector_name == "recorded":
+        if not recorded:
+            raise ValueError("--detector recorded needs a recording folder with detections.txt")
+        detector = create_detector("recorded", per_frame=recording.detections)
+    elif detector_name == "yolo":
+        if args.yolo_model is None:
+            raise ValueError("--detector yolo needs --yolo-model")
+        detector = create_detector("yolo", model_path=args.yolo_model)
+    else:
+        detector = create_detector("ssdlite")
+    tracker: Tracker
+    if detector_name == "recorded" and not needs_tracker(recording.detections):
+        tracker, tracker_name = RecordedTracks(), "recorded"
+    else:
+        tracker, tracker_name = create_tracker("bytetrack", frame_rate=fps), "bytetrack"
+    shoulders_name = args.shoulders
+    if shoulders_name == "auto":
+        keypoints = detector_name == "recorded" and recording.has_keypoints
+        shoulders_name = "keep" if keypoints or detector_name == "yolo" else "blazepose"
+    shoulders: ShoulderEstimator = KeepShoulders() if shoulders_name == "keep" else create_shoulder_estimator("blazepose")
+    if tracker_name == "recorded" and args.detect_every != 1:
+        raise ValueError("recorded tracks are used on every frame: --detect-every must be 1")
+    front_end = FrontEnd(
+        detector, tracker, shoulders, FrontEndOptions(detect_every=args.detect_every, pose_every=args.pose_every)
+    )
+    return front_end, {"detector": detector_name, "tracker": tracker_name, "shoulders": shoulders_name}
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        recording = Recording.open(args.source) if args.source.is_dir() else None
+        source: FrameSource = recording.frames() if recording else VideoFileSource(args.source)
+        fps = recording.scene.fps if recording else source.fps  # type: ignore[attr-defined]
+        total = recording.frame_count if recording else source.frame_count  # type: ignore[attr-defined]
+        out = _output_path(args.source, args.out)
+        front_end, stages = build_front_end(args, recording, fps)
+    except (RecordingError, FrameSourceError, FileNotFoundError, ValueError) as error:
+        print(f"features: {error}", file=sys.stderr)
+        return 2
+    if args.max_frames is not None:
+        total = min(total, args.max_frames)
+    timings: dict[str, list[float]] = {stage: [] for stage in STAGES}
+    people: list[int] = []
+    with source, front_end:
+        for frame in tqdm(source, total=total or None, unit="frame", desc="features", disable=args.quiet):
+            if args.max_frames is not None and frame.index >= args.max_frames:
+                break
+            result = front_end.process(frame)
+            people.append(len(result.tracks))
+            for stage, ms in result.stage_ms.items():
+                timings[stage].append(ms)
+    log = front_end.log()
+    options = FeatureOptions(window_frames=args.window, stride_frames=args.stride, max_gap_frames=args.max_gap)
+    meta = {
+        "source": str(args.source.resolve()),
+        "fps": fps,
+        "stages": stages,
+        "detect_every": args.detect_every,
+        "pose_every": args.pose_every,
+        "median_stage_ms": {s: float(np.median(v)) for s, v in timings.items() if v},
+        "mean_people_per_frame": float(np.mean(people)) if people else 0.0,
+        "rejected_rows": dict(recording.rejected_rows) if recording else {},
+    }
+    if recording:
+        meta["source_size_px"] = [recording.scene.width_px, recording.scene.height_px]
+    cache = write_feature_cache(out, log, options, meta)
+    summary = {"out": str(out), "frames": log.frame_count, "windows": len({w.start_frame for w in cache.windows}),
+               "track_windows": len(cache.windows), **stages}
+    print(json.dumps(summary))
+    return 0
