@@ -338,6 +338,12 @@ class ReceiverCore:
                 for state in ride.grants.values()
             ]
 
+    def accepted_batches(self, ride_id: str, grant_id: bytes) -> int:
+        """How many batches of a held grant were accepted (0 if not held)."""
+        with self._lock:
+            state = self._state(ride_id, grant_id)
+            return 0 if state is None else state.batches_accepted
+
     def clock_offset(self, ride_id: str) -> ClockOffset | None:
         """The ride's phone-minus-vehicle clock estimate, or None."""
         with self._lock:

@@ -57,8 +57,8 @@ class Rejected(Exception):
 class RejectionLog:
     """Thread-safe counters by reason, plus one JSON log line per rejection.
 
-    At most ``log_lines_per_second`` lines per reason are written; the next line written for that
-    reason carries ``"suppressed": n`` for the ones left out.
+    At most ``log_lines_per_second`` lines per reason are written (0: none above DEBUG); the next line
+    written for that reason carries ``"suppressed": n`` for the ones left out.
     """
 
     def __init__(self, logger: logging.Logger = LOGGER, log_lines_per_second: float = 20.0) -> None:
@@ -75,7 +75,7 @@ class RejectionLog:
         now_s = time.monotonic()
         with self._lock:
             self._counts[reason.value] += 1
-            if reason in QUIET_REASONS:
+            if reason in QUIET_REASONS or self._interval_s == float("inf"):
                 level = logging.DEBUG
             elif now_s - self._last_line_s.get(reason, -float("inf")) >= self._interval_s:
                 level = logging.WARNING
