@@ -44,3 +44,16 @@ def test_without_a_named_split_scenes_are_shuffled_apart(tmp_path, write_recordi
     assert sorted(sum(split.values(), [])) == sorted(f"scene-{i}" for i in range(10))
     assert (len(split["train"]), len(split["val"]), len(split["test"])) == (7, 1, 2)
     assert scene_split(tmp_path) == split
+
+
+def test_a_scene_the_front_end_cannot_read_is_reported_and_counted(tmp_path, write_recording):
+    from training.dataset import compute_features
+
+    write_recording(tmp_path / "sim" / "broken", frames=200)  # no frames.csv, no video
+    folder, log = write_recording(tmp_path / "sim" / "good", frames=200)
+    write_feature_cache(folder / "features.npz", log, FeatureOptions())
+    failures = compute_features(tmp_path / "sim", ["broken", "good"], None, progress=False)
+    assert list(failures) == ["broken"] and failures["broken"]
+    windows, counts = load_split(tmp_path / "sim", ["broken", "good"], None, tmp_path / "cache", progress=False, allow_missing=True)
+    assert counts.pairs["scenes_without_features"] == 1
+    assert set(windows.window_scene) == {"good"}

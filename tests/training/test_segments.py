@@ -1,12 +1,14 @@
 """Windows from a recording folder: a real phone CSV through the phone pipeline, a perception log
 through the vehicle SDK's window features."""
 
+import json
+
 import numpy as np
 import pytest
 from vehicle_sdk.features import FeatureOptions, window_starts
 
 from training.config import WindowConfig
-from training.segments import padded_imu_times, read_carriers, recording_windows
+from training.segments import carrier_in_window, padded_imu_times, read_carriers, recording_windows
 from training.windows import WindowSet
 
 FRAMES = 260
@@ -58,3 +60,16 @@ def test_truth_is_optional_and_checked(tmp_path):
     (tmp_path / "truth.json").write_text("{}")
     with pytest.raises(ValueError, match="carriers"):
         read_carriers(tmp_path)
+
+
+def test_a_carrier_who_re_enters_is_followed_through_their_new_track_id(tmp_path):
+    (tmp_path / "truth.json").write_text(json.dumps({
+        "carriers": {"phone0": 1},
+        "carrier_tracks": {"phone0": [{"id": 1, "first_frame": 35, "last_frame": 307},
+                                      {"id": 3, "first_frame": 475, "last_frame": 727}]},
+    }))
+    spans = read_carriers(tmp_path)["phone0"]
+    assert carrier_in_window(spans, {1, 2}, 0, 150) == 1
+    assert carrier_in_window(spans, {3, 2}, 500, 150) == 3
+    assert carrier_in_window(spans, {2}, 500, 150) is None
+    assert carrier_in_window(spans, {1, 3}, 280, 250) == 3  # overlaps both; the longer stretch wins

@@ -1,7 +1,8 @@
-"""``python -m training``: build windows, train, evaluate (Table II + ablations), export ONNX + card.
+"""``python -m training``: features (via the vehicle SDK), windows, train, evaluate (Table II + ablations), export ONNX + card.
 
 Typical run on simulated recordings (feature caches from the vehicle SDK beside them)::
 
+    python -m training features --recordings /work/cache/sim
     python -m training windows  --recordings /work/cache/sim
     python -m training train    --recordings /work/cache/sim --out /work/cache/run
     python -m training evaluate --recordings /work/cache/sim --checkpoint /work/cache/run/best.pt \\
@@ -42,6 +43,9 @@ def _parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     window, encoder, config = WindowConfig(), EncoderConfig(), TrainConfig()
+
+    features = commands.add_parser("features", help="run the vehicle SDK's front end on every scene without a cache")
+    _data_arguments(features)
 
     windows = commands.add_parser("windows", help="cut every split into windows and print the counts")
     _data_arguments(windows)
@@ -91,7 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(getattr(args, "threads", 2))
     paths = commands.DataPaths(args.recordings, args.features, args.cache)
     progress = not args.quiet
-    if args.command == "windows":
+    if args.command == "features":
+        print(json.dumps(commands.run_features(paths, progress), indent=1))
+    elif args.command == "windows":
         print(json.dumps(commands.describe_windows(paths, WindowConfig(frames=args.frames)), indent=1))
     elif args.command == "train":
         from phone_sdk.filters import DEFAULT_CUTOFF_HZ

@@ -17,7 +17,7 @@ from training.augment import AugmentConfig
 from training.baselines import orientation_cnn
 from training.baselines.flow_regression import train_flow_regression
 from training.config import EncoderConfig, TrainConfig, WindowConfig
-from training.dataset import SPLITS, feature_cache_path, load_split, scene_split
+from training.dataset import SPLITS, compute_features, feature_cache_path, load_split, scene_split
 from training.evaluation import AccuracyTable, markdown_table, random_guess, score
 from training.export import export, git_commit
 from training.segments import SegmentCounts
@@ -45,9 +45,19 @@ def load_splits(
     """The window set and counts of each split, by scene."""
     split = scene_split(paths.recordings)
     return {
-        name: load_split(paths.recordings, split[name], paths.features, paths.cache, window, cutoff_hz, progress)
+        name: load_split(paths.recordings, split[name], paths.features, paths.cache, window, cutoff_hz, progress,
+                         allow_missing=True)
         for name in which
     }
+
+
+def run_features(paths: DataPaths, progress: bool = True) -> dict[str, object]:
+    """Feature caches for every scene that lacks one, through the vehicle SDK; failures listed."""
+    split = scene_split(paths.recordings)
+    scenes = [s for name in SPLITS for s in split[name]]
+    started = time.monotonic()
+    failures = compute_features(paths.recordings, scenes, paths.features, progress)
+    return {"scenes": len(scenes), "failed": failures, "seconds": round(time.monotonic() - started, 1)}
 
 
 def describe_windows(paths: DataPaths, window: WindowConfig) -> dict[str, object]:

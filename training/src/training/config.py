@@ -23,6 +23,8 @@ class WindowConfig:
             augmentation can shift the IMU against the video without inventing samples.
         low_motion_std_mps2: a window whose target acceleration magnitude has a standard deviation
             below this (m/s²) is "insufficient motion" and excluded from accuracy.
+        min_track_frames: frames a track must be seen in a window to be a candidate; keeps the
+            detector's few-frame false tracks out of N (the runtime reads it from the model card).
     """
 
     frames: int = 150
@@ -32,6 +34,7 @@ class WindowConfig:
     imu_samples_per_frame: int = 3
     clock_margin_s: float = 0.1
     low_motion_std_mps2: float = 0.02
+    min_track_frames: int = 30
 
     @property
     def imu_samples(self) -> int:

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -88,7 +90,7 @@ def _key(scenes: list[str], config: WindowConfig, cutoff_hz: float, features_dir
     for scene in scenes:
         cache = feature_cache_path(features_dir, root, scene)
         stamps.append(f"{scene}:{cache.stat().st_mtime_ns if cache.is_file() else 0}")
-    text = json.dumps({"scenes": stamps, "window": asdict(config), "cutoff_hz": cutoff_hz}, sort_keys=True)
+    text = json.dumps({"scenes": stamps, "window": asdict(config), "cutoff_hz": cutoff_hz, "format": 2}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -100,14 +102,21 @@ def load_split(
     config: WindowConfig = WindowConfig(),
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     progress: bool = True,
+    allow_missing: bool = False,
 ) -> tuple[WindowSet, SegmentCounts]:
     """The window set of the given scenes (from the cache when it is current) and its counts.
 
+    With ``allow_missing`` scenes without a feature cache are left out and counted
+    (``SegmentCounts.pairs["scenes_without_features"]``) instead of failing.
+
     Raises:
-        DatasetError: when a scene has no feature cache.
+        DatasetError: when a scene has no feature cache (and ``allow_missing`` is false), or no
+            scene is left.
     """
     missing = [s for s in scenes if not feature_cache_path(features_dir, root, s).is_file()]
-    if missing:
+    if missing and allow_missing:
+        scenes = [s for s in scenes if s not in missing]
+    elif missing:
         raise DatasetError(
             f"no feature cache for {len(missing)} scene(s) (first expected at "
             f"{feature_cache_path(features_dir, root, missing[0])}); compute them with the vehicle SDK: "
@@ -117,6 +126,8 @@ def load_split(
     key = _key(scenes, config, cutoff_hz, features_dir, root)
     windows_path = cache_dir / f"windows-{key}.npz"
     counts_path = cache_dir / f"windows-{key}.json"
+    if not scenes:
+        raise DatasetError("no scene of this split has a feature cache")
     if windows_path.is_file() and counts_path.is_file():
         counts_json = json.loads(counts_path.read_text())
         counts = SegmentCounts(windows=counts_json.pop("windows"))
@@ -124,15 +135,41 @@ def load_split(
         return WindowSet.load(windows_path), counts
     parts: list[WindowSet] = []
     counts = SegmentCounts()
+    if missing:
+        counts.pairs["scenes_without_features"] = len(missing)
     for scene in tqdm(scenes, desc="windows", unit="scene", disable=not progress, leave=False):
-        windows, scene_counts = recording_windows(
-            root / scene, feature_log(feature_cache_path(features_dir, root, scene)), config, cutoff_hz, scene
-        )
+        try:
+            windows, scene_counts = recording_windows(
+                root / scene, feature_log(feature_cache_path(features_dir, root, scene)), config, cutoff_hz, scene
+            )
+        except (ValueError, OSError) as error:
+            # A broken recording costs its own windows only; the count says how many were lost.
+            counts.pairs["scenes_unreadable"] += 1
+            tqdm.write(f"skipping {scene}: {error}")
+            continue
         counts.add(scene_counts)
         parts.append(WindowSet.from_windows(windows, config))
     if not parts:
-        raise DatasetError("no scenes in this split")
+        raise DatasetError("no scene of this split could be read")
     windows = WindowSet.concatenate(parts)
     windows.save(windows_path)
     counts_path.write_text(json.dumps(counts.to_json()) + "\n")
     return windows, counts
+
+
+def compute_features(root: Path, scenes: list[str], features_dir: Path | None, progress: bool = True) -> dict[str, str]:
+    """Run the vehicle SDK's front end (``python -m vehicle_sdk features``) on scenes without a cache.
+
+    One process per scene, so a scene that fails is reported and the rest go on. Returns
+    {scene: error text} for the failures.
+    """
+    failures: dict[str, str] = {}
+    todo = [s for s in scenes if not feature_cache_path(features_dir, root, s).is_file()]
+    for scene in tqdm(todo, desc="features", unit="scene", disable=not progress):
+        out = feature_cache_path(features_dir, root, scene)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        done = subprocess.run([sys.executable, "-m", "vehicle_sdk", "features", str(root / scene), "--out", str(out), "--quiet"],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            failures[scene] = (done.stderr.strip().splitlines() or ["exit status %d" % done.returncode])[-1]
+    return failures

@@ -110,6 +110,8 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
             "imu_samples": window.imu_samples,
             "imu_low_pass": "as the phone SDK's pipeline (phone_sdk.pipeline)",
             "low_motion_std_mps2": window.low_motion_std_mps2,
+            "min_track_frames": window.min_track_frames,
+            "max_gap_frames": "as vehicle_sdk.features.FeatureOptions",
         },
         "normalisation": {"rule": model_card.NORMALISATION_RULE, **checkpoint.normalisation.to_json()},
         "encoder": {

@@ -15,7 +15,7 @@ CARD_FORMAT = "rendezvous-model-card/1"
 REQUIRED: dict[str, tuple[str, ...]] = {
     "": ("format", "files", "default_precision", "inputs", "outputs", "window", "normalisation", "encoder",
          "matching", "training", "accuracy"),
-    "window": ("frames", "stride_frames", "fps", "imu_rate_hz", "imu_samples", "low_motion_std_mps2"),
+    "window": ("frames", "stride_frames", "fps", "imu_rate_hz", "imu_samples", "low_motion_std_mps2", "min_track_frames"),
     "encoder": ("hidden_size", "embedding_shape", "alpha", "beta"),
     "matching": ("distance", "visual_reduction", "margin_kappa"),
     "normalisation": ("rule", "imu", "flow_px", "shoulders_px", "box_size_px"),

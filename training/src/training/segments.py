@@ -48,11 +48,24 @@ class SegmentCounts:
         return {"windows": self.windows, **dict(sorted(self.pairs.items()))}
 
 
-def read_carriers(folder: Path) -> dict[str, int]:
-    """``truth.json``'s {device: track id}; empty when the recording has no truth.
+@dataclass(frozen=True)
+class CarrierTrack:
+    """One track id of a phone's carrier and the frames it covers (inclusive, 0-based)."""
+
+    track_id: int
+    first_frame: int
+    last_frame: int
+
+
+def read_carriers(folder: Path) -> dict[str, list[CarrierTrack]]:
+    """Per device, the carrier's track ids from ``truth.json``; empty when the recording has none.
+
+    DESIGN.md's ``carriers`` gives one id per device; a person who leaves and re-enters gets a new
+    id, which the simulator lists in ``carrier_tracks`` ({device: [{id, first_frame, last_frame}]}),
+    used when present.
 
     Raises:
-        ValueError: when truth.json exists but is not the DESIGN.md shape.
+        ValueError: when truth.json exists but has no ``carriers`` object.
     """
     path = folder / "truth.json"
     if not path.is_file():
@@ -61,7 +74,25 @@ def read_carriers(folder: Path) -> dict[str, int]:
     carriers = data.get("carriers")
     if not isinstance(carriers, dict):
         raise ValueError(f"{path}: no 'carriers' object")
-    return {str(device): int(track) for device, track in carriers.items()}
+    spans = data.get("carrier_tracks", {})
+    out: dict[str, list[CarrierTrack]] = {}
+    for device, track in carriers.items():
+        listed = spans.get(device) if isinstance(spans, dict) else None
+        if listed:
+            out[str(device)] = [CarrierTrack(int(t["id"]), int(t["first_frame"]), int(t["last_frame"])) for t in listed]
+        else:
+            out[str(device)] = [CarrierTrack(int(track), 0, 2**62)]
+    return out
+
+
+def carrier_in_window(tracks: list[CarrierTrack], in_view: set[int], start: int, frames: int) -> int | None:
+    """The carrier's id among the window's candidates (the longest overlap wins), None when not in view."""
+    best, overlap = None, 0
+    for track in tracks:
+        covered = min(track.last_frame, start + frames - 1) - max(track.first_frame, start) + 1
+        if track.track_id in in_view and covered > overlap:
+            best, overlap = track.track_id, covered
+    return best
 
 
 def padded_imu_times(t0_utc_ns: int, t1_utc_ns: int, config: WindowConfig) -> tuple[int, int, int]:
@@ -94,7 +125,8 @@ def recording_windows(
     carriers = read_carriers(folder)
     series = {device: process_csv(folder / "imu" / f"{device}.csv", cutoff_hz=cutoff_hz) for device in carriers
               if (folder / "imu" / f"{device}.csv").is_file()}
-    options = FeatureOptions(window_frames=config.frames, stride_frames=config.stride_frames)
+    options = FeatureOptions(window_frames=config.frames, stride_frames=config.stride_frames,
+                             min_track_frames=config.min_track_frames)
     counts = SegmentCounts()
     windows: list[Window] = []
     for start in window_starts(log.frame_count, options):
@@ -107,8 +139,9 @@ def recording_windows(
         lo, hi, samples = padded_imu_times(t0, t1, config)
         imu_by_device: dict[str, np.ndarray] = {}
         carrier_by_device: dict[str, int] = {}
-        for device, track in sorted(carriers.items()):
-            if track not in in_view:
+        for device, spans in sorted(carriers.items()):
+            track = carrier_in_window(spans, in_view, start, config.frames)
+            if track is None:
                 counts.pairs["carrier_not_in_view"] += 1
                 continue
             phone = series.get(device)
