@@ -140,3 +140,28 @@ def test_phone_killed_and_restarted_mid_stream(tmp_path, net):
     np.testing.assert_array_equal(held[f"{grant_1}_samples"], samples_1[: len(held_utc_1)])
     np.testing.assert_array_equal(held[f"{grant_1}_is_gap"], gap_1[: len(held_utc_1)])
     assert len(utc_1) - len(held_utc_1) <= 40, "more than the last 0.4 s of the killed phone was lost"
+
+
+def test_a_phone_that_goes_silent_is_noticed_and_picked_up_again(tmp_path, net):
+    """SIGSTOP leaves the phone's socket open and silent (a phone off the network): only the lease can tell."""
+    keys = VehicleKeys.generate("vehicle-7")
+    keys.save(tmp_path / "vehicle.keys")
+    endpoint = f"tcp/127.0.0.1:{net.free_port()}"
+    vehicle = Process(HERE / "vehicle_process.py", "--keys", tmp_path / "vehicle.keys", "--ride", RIDE, "--listen", endpoint)
+    phone = None
+    try:
+        vehicle.expect(_event("ready"))
+        phone = Process(HERE / "phone_process.py", "--ride", RIDE, "--vehicle-key", keys.public_text,
+                        "--connect", endpoint, "--log", tmp_path / "phone.jsonl")
+        _, grant_hex, _ = phone.expect(lambda line: line.startswith("grant ")).split()
+        vehicle.expect(_event("presence", grant=grant_hex, present=True))
+        phone.popen.send_signal(signal.SIGSTOP)
+        vehicle.expect(_event("presence", grant=grant_hex, present=False), timeout_s=10)
+        phone.popen.send_signal(signal.SIGCONT)
+        vehicle.expect(_event("presence", grant=grant_hex, present=True), timeout_s=15)
+        vehicle.send("grants")
+        assert json.loads(vehicle.expect(_event("grants")))["grants"] == [grant_hex]
+    finally:
+        for process in (phone, vehicle):
+            if process is not None:
+                process.stop()

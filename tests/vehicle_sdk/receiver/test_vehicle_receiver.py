@@ -138,3 +138,42 @@ def test_liveliness_and_revocation(phone_and_receiver, net):
     assert net.wait_until(lambda: _held(receiver, grant) == 50)
     phone.session.put(grant_key(RIDE, grant.grant_id), grant.revocation())
     assert net.wait_until(lambda: receiver.grants(RIDE) == [] and _held(receiver, grant) == 0)
+
+
+def _receiver_for(phone, vehicle, port_endpoint, **options):
+    return VehicleReceiver(
+        VehicleReceiverOptions(keys=vehicle, rides=(RIDE,), connect_endpoints=(port_endpoint,), **options)
+    )
+
+
+@pytest.fixture
+def lone_phone(wire, net, vehicle):
+    port = net.free_port()
+    session = zenoh.open(net.zenoh_peer_config(listen=f"tcp/127.0.0.1:{port}"))
+    now = time.time_ns()
+    phone = HandPhone(session, wire.make_grant(vehicle.public_key, RIDE, not_before_utc_ns=now - now % wire.PERIOD_NS))
+    for first in range(0, 50, 10):
+        phone.send(first)
+    yield phone, f"tcp/127.0.0.1:{port}"
+    phone.close()
+    session.close()
+
+
+def test_nothing_is_written_to_disk_without_debug_recording(lone_phone, net, vehicle, tmp_path, monkeypatch):
+    phone, endpoint = lone_phone
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    with _receiver_for(phone, vehicle, endpoint) as receiver:
+        assert net.wait_until(lambda: _held(receiver, phone.grant) == 50)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_debug_recording_is_explicit_and_deleted_with_the_grant(lone_phone, net, vehicle, tmp_path):
+    phone, endpoint = lone_phone
+    recording = tmp_path / "debug"
+    with _receiver_for(phone, vehicle, endpoint, debug_recording_dir=recording) as receiver:
+        assert net.wait_until(lambda: _held(receiver, phone.grant) == 50)
+        files = list(recording.iterdir())
+        assert len(files) == 1 and len(files[0].read_text().splitlines()) == 5
+        phone.session.put(grant_key(RIDE, phone.grant.grant_id), phone.grant.revocation())
+        assert net.wait_until(lambda: not any(recording.iterdir()))
