@@ -1,5 +1,5 @@
 """A real phone for the two-process test: phone_sdk's PhoneSender pushing Core-Motion-like samples
-at 100 Hz in real time. Every chunk is appended to --log (flushed) before it is pushed, so the test
+at 100 Hz in real time, its clock optionally running ahead of the wall clock. Every chunk is appended to --log (flushed) before it is pushed, so the test
 can rebuild exactly what this process sent. Prints ``grant <hex> <not_before_utc_ns>`` once, then
 ``match <decision>`` per verified result. Stops cleanly on SIGTERM."""
 
@@ -30,7 +30,10 @@ def main() -> int:
     parser.add_argument("--vehicle-key", required=True)
     parser.add_argument("--connect", required=True)
     parser.add_argument("--log", required=True)
+    parser.add_argument("--clock-ahead-ms", type=float, default=0.0, help="this phone's UTC estimate runs ahead")
     args = parser.parse_args()
+    ahead_ns = int(args.clock_ahead_ms * 1e6)
+    now_utc_ns = lambda: time.time_ns() + ahead_ns
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     options = PhoneSenderOptions(
@@ -38,16 +41,17 @@ def main() -> int:
         vehicle_key=args.vehicle_key,
         connect_endpoints=(args.connect,),
         boot_utc_ns=BOOT_UTC_NS,
+        now_utc_ns=now_utc_ns,
         on_match=lambda result: print(f"match {result.decision}", flush=True),
     )
     with PhoneSender(options) as sender, open(args.log, "a", encoding="utf-8") as log:
         print(f"grant {sender.grant.grant_id.hex()} {sender.grant.not_before_utc_ns}", flush=True)
         # The phone's since-boot clock, mapped so that sample UTC times are the wall clock.
-        next_s = (time.time_ns() - BOOT_UTC_NS) / 1e9
+        next_s = (now_utc_ns() - BOOT_UTC_NS) / 1e9
         rng = np.random.default_rng(int(next_s))
         while not stop.is_set():
             stop.wait(0.05)
-            now_s = (time.time_ns() - BOOT_UTC_NS) / 1e9
+            now_s = (now_utc_ns() - BOOT_UTC_NS) / 1e9
             count = int((now_s - next_s) * 100)
             if count <= 0:
                 continue

@@ -194,6 +194,16 @@ def test_the_window_is_mapped_through_the_clock_offset(setup, wire):
     np.testing.assert_allclose(window.samples[0, :3], first_sent.acceleration_mps2[0], atol=0.0011)
 
 
+def test_reset_clock_forgets_the_exchanges(setup):
+    core, _, now, _ = setup
+    probe = clock_pb2.ClockProbe(probe_id=1, vehicle_send_utc_ns=now)
+    reply = clock_pb2.ClockReply(probe_id=1, vehicle_send_utc_ns=now, phone_receive_utc_ns=now + 5,
+                                 phone_send_utc_ns=now + 6).SerializeToString()
+    assert core.handle_clock_reply(RIDE, reply, probe, now + 10)
+    core.reset_clock(RIDE)
+    assert core.clock_offset(RIDE) is None
+
+
 def test_clock_replies_that_do_not_echo_the_probe_are_refused(setup):
     core, _, now, _ = setup
     probe = clock_pb2.ClockProbe(probe_id=5, vehicle_send_utc_ns=now)

@@ -1,6 +1,7 @@
 """A real phone_sdk process and a real vehicle_sdk process over Zenoh on loopback: grant, batches,
 clock and a signed result; the phone process is killed mid-stream and started again. The vehicle
-loses only the gap, notices the phone gone and back, and holds exactly what each phone process sent,
+loses only the gap, notices the phone gone and back, measures the phone's clock running 250 ms
+ahead, and holds exactly what each phone process sent,
 sample by sample (rebuilt offline from the samples each process logged before pushing them)."""
 
 import json
@@ -23,6 +24,7 @@ pytestmark = pytest.mark.slow
 HERE = Path(__file__).resolve().parent
 RIDE = "ride-two-processes"
 BOOT_UTC_NS = 1_700_000_000_000_000_000  # phone_process.BOOT_UTC_NS
+PHONE_AHEAD_MS = 250
 
 
 class Process:
@@ -97,7 +99,7 @@ def test_phone_killed_and_restarted_mid_stream(tmp_path, net):
 
         def start_phone(log):
             phone = Process(HERE / "phone_process.py", "--ride", RIDE, "--vehicle-key", keys.public_text,
-                            "--connect", endpoint, "--log", log)
+                            "--connect", endpoint, "--log", log, "--clock-ahead-ms", PHONE_AHEAD_MS)
             phones.append(phone)
             _, grant_hex, not_before = phone.expect(lambda line: line.startswith("grant ")).split()
             return phone, grant_hex, int(not_before)
@@ -112,6 +114,9 @@ def test_phone_killed_and_restarted_mid_stream(tmp_path, net):
         second, grant_2, not_before_2 = start_phone(tmp_path / "phone-2.jsonl")
         vehicle.expect(_event("presence", grant=grant_2, present=True))
         time.sleep(2.5)
+        vehicle.send("clock")
+        clock = json.loads(vehicle.expect(_event("clock")))
+        assert abs(clock["offset_ns"] - PHONE_AHEAD_MS * 1e6) <= clock["uncertainty_ns"] + 1e6
         vehicle.send("result")
         second.expect(lambda line: line == "match 1")
         second.popen.send_signal(signal.SIGTERM)

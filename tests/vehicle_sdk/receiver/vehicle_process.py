@@ -1,6 +1,6 @@
 """A real vehicle for the two-process test: a VehicleReceiver listening on loopback. Prints one JSON
 line per event (granted grants, phone presence); on stdin ``result`` it publishes a signed
-MatchResult for every grant held, on ``dump PATH`` it writes every buffer to PATH (npz) and exits."""
+MatchResult for every grant held, on ``clock`` it prints the clock estimate, on ``dump PATH`` it writes every buffer to PATH (npz) and exits."""
 
 import argparse
 import json
@@ -39,6 +39,9 @@ def main() -> int:
             command, _, argument = line.strip().partition(" ")
             if command == "grants":
                 emit(event="grants", grants=[g.hex() for g in receiver.grants(args.ride)])
+            elif command == "clock":
+                clock = receiver.clock_offset(args.ride)
+                emit(event="clock", offset_ns=clock and clock.offset_ns, uncertainty_ns=clock and clock.uncertainty_ns)
             elif command == "result":
                 for grant_id in receiver.grants(args.ride):
                     receiver.publish_result(args.ride, grant_id, match_pb2.DECISION_MATCH, track_id=4, confidence=0.8)

@@ -344,6 +344,13 @@ class ReceiverCore:
             state = self._state(ride_id, grant_id)
             return 0 if state is None else state.batches_accepted
 
+    def reset_clock(self, ride_id: str) -> None:
+        """Forget the ride's clock exchanges (its phone left: a phone that comes back may run another clock)."""
+        with self._lock:
+            ride = self._rides.get(ride_id)
+            if ride is not None:
+                ride.clock = ClockOffsetEstimator(self.limits.clock_history)
+
     def clock_offset(self, ride_id: str) -> ClockOffset | None:
         """The ride's phone-minus-vehicle clock estimate, or None."""
         with self._lock:

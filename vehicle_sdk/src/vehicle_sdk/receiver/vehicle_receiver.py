@@ -238,6 +238,8 @@ class VehicleReceiver:
             parsed.ride_id,
             parsed.item,
         )
+        if not present:
+            self.core.reset_clock(parsed.ride_id)
         if present:
             # A phone that (re)appears may carry a grant this vehicle has not seen, and history
             # published while the link was down.
