@@ -10,12 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from vehicle_sdk.evaluation import MEAN_BUCKETS, TABLE_BUCKETS, bucket_of
 
 from training.windows import WindowSet
 
 BUCKETS = TABLE_BUCKETS
+"""Table II's columns: N = 2, 3, 4, 5 and 6+ (shared with the vehicle SDK's scoring)."""
 
 
 @dataclass(frozen=True)

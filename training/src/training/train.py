@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -109,7 +110,7 @@ def evaluate_torch(
 
 def _hard_negative_picker(
     imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation
-):
+) -> Callable[[np.ndarray], np.ndarray]:
     """Nearest non-target candidate per sample, from embeddings frozen at the start of the epoch."""
     embeddings = embed_windows(TorchEncoders(imu_encoder, visual_encoder), windows, normalisation)
     distances = candidate_distances(windows, embeddings)

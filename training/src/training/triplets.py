@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from training.config import WindowConfig
 from training.augment import AugmentConfig, add_imu_noise, clock_shift_samples, drop_frames, fragment_track
+from training.config import WindowConfig
 from training.normalisation import Normalisation
 from training.windows import WindowSet
 
