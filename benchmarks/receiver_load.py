@@ -11,7 +11,8 @@ with ``--foreign-rides`` the other vehicles' phones are on rides it does not fol
 zone, where Zenoh never delivers them. ``--phones 0`` measures the idle receiver.
 
 Printed (JSON): CPU share of one core over the measured span, RSS now and peak, batches sent and
-accepted on the receiver's own grants (drops = the difference), and the rejection counters.
+accepted on the receiver's own grants (drops = the difference), the rejection counters, and the
+clock estimate of its rides (true offset 0: one machine).
 """
 
 from __future__ import annotations
@@ -154,6 +155,7 @@ def run_receiver(args: argparse.Namespace) -> int:
         time.sleep(args.seconds)
         usage1, wall1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
         memory = _memory_kib()
+        clocks = [clock for clock in map(receiver.clock_offset, rides) if clock is not None]
         swarm.send_signal(signal.SIGTERM)
         sent = json.loads(swarm.stdout.readline())
         swarm.wait(timeout=20)
@@ -173,6 +175,9 @@ def run_receiver(args: argparse.Namespace) -> int:
             "own_batches_dropped": sum(sent[h] - own[h] for h in own),
             "all_batches_sent": sum(sent.values()),
             "rejections": receiver.rejection_counts(),
+            # Phones and receiver share this machine's clock: the true offset is 0.
+            "clock_max_abs_offset_us": max((abs(c.offset_ns) / 1e3 for c in clocks), default=None),
+            "clock_max_uncertainty_us": max((c.uncertainty_ns / 1e3 for c in clocks), default=None),
         }
     print(json.dumps(report, sort_keys=True))
     return 0

@@ -130,11 +130,17 @@ def test_liveliness_and_revocation(phone_and_receiver, net):
     phone, receiver, presence = phone_and_receiver
     grant = phone.grant
     assert net.wait_until(lambda: receiver.phone_present(RIDE, grant.grant_id))
+    # Tokens that name no grant, or a grant nobody serves, change nothing.
+    strays = [phone.session.liveliness().declare_token(alive_key(RIDE, name)) for name in ("zz", "ab" * 16)]
+
     phone.token.undeclare()
     assert net.wait_until(lambda: not receiver.phone_present(RIDE, grant.grant_id), timeout_s=5)
     phone.token = phone.session.liveliness().declare_token(alive_key(RIDE, grant.hex))
     assert net.wait_until(lambda: receiver.phone_present(RIDE, grant.grant_id), timeout_s=5)
     assert presence[-3:] == [True, False, True]
+    assert receiver._worker.is_alive() and receiver.grants(RIDE) == [grant.grant_id]
+    for token in strays:
+        token.undeclare()
     assert net.wait_until(lambda: _held(receiver, grant) == 50)
     phone.session.put(grant_key(RIDE, grant.grant_id), grant.revocation())
     assert net.wait_until(lambda: receiver.grants(RIDE) == [] and _held(receiver, grant) == 0)

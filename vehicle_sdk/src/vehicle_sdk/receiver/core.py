@@ -103,6 +103,11 @@ class _RideState:
     grants: dict[str, _GrantState] = field(default_factory=dict)
     # Grant id hex -> why it is gone: a grant, once deleted, is never taken back.
     tombstones: dict[str, tuple[DeletionReason, int]] = field(default_factory=dict)
+    # Grant ids addressed to other vehicles, so their phones' liveliness does not trigger new fetches.
+    foreign: set[str] = field(default_factory=set)
+
+
+MAX_FOREIGN_REMEMBERED = 10_000
 
 
 _TOMBSTONE_REASON = {
@@ -174,6 +179,13 @@ class ReceiverCore:
                     return self._grant(ride_id, ride, grant_hex, message.grant, now_utc_ns)
                 return self._revoke(ride_id, ride, grant_hex, message.revocation, now_utc_ns)
         except Rejected as rejection:
+            if rejection.reason == RejectReason.FOREIGN:
+                with self._lock:
+                    ride = self._rides.get(ride_id)
+                    if ride is not None:
+                        if len(ride.foreign) >= MAX_FOREIGN_REMEMBERED:
+                            ride.foreign.clear()
+                        ride.foreign.add(grant_hex)
             self._reject(rejection, ride_id, "grant", grant_hex)
             return None
 
@@ -337,6 +349,14 @@ class ReceiverCore:
                 if ride_id is None or rid == ride_id
                 for state in ride.grants.values()
             ]
+
+    def is_known(self, ride_id: str, grant_hex: str) -> bool:
+        """Whether the grant is held, was deleted, or was refused as another vehicle's (no need to fetch it)."""
+        with self._lock:
+            ride = self._rides.get(ride_id)
+            return ride is not None and (
+                grant_hex in ride.grants or grant_hex in ride.tombstones or grant_hex in ride.foreign
+            )
 
     def accepted_batches(self, ride_id: str, grant_id: bytes) -> int:
         """How many batches of a held grant were accepted (0 if not held)."""

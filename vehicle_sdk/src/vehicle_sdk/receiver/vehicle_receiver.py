@@ -88,6 +88,10 @@ class VehicleReceiverOptions:
         return config
 
 
+def _is_grant_hex(text: str) -> bool:
+    return len(text) == 32 and all(c in "0123456789abcdef" for c in text)
+
+
 def _json_list(items: tuple[str, ...]) -> str:
     return "[" + ",".join(f'"{item}"' for item in items) + "]"
 
@@ -224,8 +228,8 @@ class VehicleReceiver:
 
     def _on_alive_sample(self, sample: zenoh.Sample) -> None:
         parsed = parse_key(str(sample.key_expr))
-        if parsed is None or parsed.item == self.keys.vehicle_id:
-            return
+        if parsed is None or not _is_grant_hex(parsed.item):
+            return  # vehicles' tokens (this one's included) name no grant
         present = sample.kind == zenoh.SampleKind.PUT
         with self._lock:
             handles = self._rides.get(parsed.ride_id)
@@ -268,17 +272,21 @@ class VehicleReceiver:
             except zenoh.ZError as error:
                 if not self._stop.is_set():
                     LOGGER.warning('{"event": "zenoh_error", "detail": "%s"}', error)
+            except Exception:  # noqa: BLE001 - the worker outlives any bug; retention must keep running
+                LOGGER.exception('{"event": "worker_error"}')
 
     def _run_task(self, kind: str, ride_id: str, grant_hex: str | None) -> None:
         if ride_id not in self.rides():
             return
+        if grant_hex is not None and not _is_grant_hex(grant_hex):
+            return  # a liveliness token that names no grant: nothing to fetch
         if kind == "grants":
             self._query(ride_wildcard(ride_id, "grant"), self._consent)
         elif kind == "grant":
-            if not any(g.grant_id.hex() == grant_hex for g in self.core.grants(ride_id)):
-                self._query(grant_key(ride_id, bytes.fromhex(grant_hex)), self._consent)
-            else:
+            if any(g.grant_id.hex() == grant_hex for g in self.core.grants(ride_id)):
                 self._tasks.put(("history", ride_id, grant_hex))
+            elif not self.core.is_known(ride_id, grant_hex):
+                self._query(grant_key(ride_id, bytes.fromhex(grant_hex)), self._consent)
         elif kind == "history":
             self._query(
                 imu_key(ride_id, bytes.fromhex(grant_hex)),
