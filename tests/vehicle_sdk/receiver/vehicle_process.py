@@ -11,7 +11,6 @@ import numpy as np
 from rendezvous.v1 import match_pb2
 
 from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
-from vehicle_sdk.vehicle_keys import VehicleKeys
 
 _print_lock = threading.Lock()
 

@@ -10,7 +10,7 @@ peer sends can stop it.
 from __future__ import annotations
 
 import itertools
-import logging
+import json
 import queue
 import threading
 import time
@@ -79,21 +79,27 @@ class VehicleReceiverOptions:
         if self.mode is not None or self.zenoh_config_file is None:
             config.insert_json5("mode", f'"{self.mode or "peer"}"')
         if self.connect_endpoints:
-            config.insert_json5("connect/endpoints", _json_list(self.connect_endpoints))
+            config.insert_json5("connect/endpoints", json.dumps(list(self.connect_endpoints)))
         if self.listen_endpoints:
-            config.insert_json5("listen/endpoints", _json_list(self.listen_endpoints))
+            config.insert_json5("listen/endpoints", json.dumps(list(self.listen_endpoints)))
         config.insert_json5("scouting/multicast/enabled", "true" if self.multicast_scouting else "false")
         config.insert_json5("transport/link/tx/lease", str(self.lease_ms))
         config.insert_json5("transport/unicast/open_timeout", "1000")
         return config
 
 
+def _call_app(callback: Callable | None, *args: object) -> None:
+    """Run an app callback on a Zenoh or worker thread; its failure is logged, never raised there."""
+    if callback is None:
+        return
+    try:
+        callback(*args)
+    except Exception:  # noqa: BLE001 - an app bug must not stop the receiver
+        LOGGER.exception('{"event": "callback_error", "callback": "%s"}', getattr(callback, "__name__", "?"))
+
+
 def _is_grant_hex(text: str) -> bool:
     return len(text) == 32 and all(c in "0123456789abcdef" for c in text)
-
-
-def _json_list(items: tuple[str, ...]) -> str:
-    return "[" + ",".join(f'"{item}"' for item in items) + "]"
 
 
 @dataclass
@@ -248,8 +254,7 @@ class VehicleReceiver:
             # A phone that (re)appears may carry a grant this vehicle has not seen, and history
             # published while the link was down.
             self._tasks.put(("grant", parsed.ride_id, parsed.item))
-        if self.options.on_presence is not None:
-            self.options.on_presence(parsed.ride_id, parsed.item, present)
+        _call_app(self.options.on_presence, parsed.ride_id, parsed.item, present)
 
     # -- worker: queries, clock probes, retention ---------------------------------------------
     def _work(self) -> None:
@@ -319,15 +324,13 @@ class VehicleReceiver:
     def _batch(self, ride_id: str, grant_id: bytes, batch: OpenedBatch) -> None:
         if self._recorder is not None:
             self._recorder.record(ride_id, grant_id, batch)
-        if self.options.on_batch is not None:
-            self.options.on_batch(ride_id, grant_id, batch)
+        _call_app(self.options.on_batch, ride_id, grant_id, batch)
 
     def _deleted(self, ride_id: str, grant_id: bytes, reason: DeletionReason) -> None:
         LOGGER.info('{"event": "deleted", "ride_id": "%s", "grant": "%s", "reason": "%s"}', ride_id, grant_id.hex(), reason.value)
         if self._recorder is not None:
             self._recorder.delete(ride_id, grant_id)
-        if self.options.on_deleted is not None:
-            self.options.on_deleted(ride_id, grant_id, reason)
+        _call_app(self.options.on_deleted, ride_id, grant_id, reason)
 
     # -- what the matcher and the app use -----------------------------------------------------
     def rides(self) -> list[str]:
