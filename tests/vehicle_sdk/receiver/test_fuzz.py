@@ -14,6 +14,7 @@ from vehicle_sdk.receiver.core import ReceiverCore, parse_key
 from vehicle_sdk.receiver.rejections import RejectionLog
 from vehicle_sdk.vehicle_keys import VehicleKeyFileError, VehicleKeys
 
+pytestmark = pytest.mark.slow  # about 25 s: run by make test and CI, skipped by make test-fast
 RIDE = "ride-A"
 FUZZ = settings(max_examples=4000, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
 
