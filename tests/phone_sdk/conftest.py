@@ -54,3 +54,30 @@ def real_imu_dir() -> Path:
     if not REAL_IMU_DIR.exists():
         pytest.fail(f"the real recordings are expected at {REAL_IMU_DIR} (../shared/data beside the checkout)")
     return REAL_IMU_DIR
+
+
+def free_port() -> int:
+    """A free loopback TCP port (bound and released: parallel test runs never collide)."""
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def zenoh_peer(*, listen: str | None = None, connect: str | None = None):
+    """A Zenoh peer session with the settings of ../shared/notes/zenoh.md (the vehicle's stand-in)."""
+    import json
+
+    import zenoh
+
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    if listen:
+        config.insert_json5("listen/endpoints", json.dumps([listen]))
+    if connect:
+        config.insert_json5("connect/endpoints", json.dumps([connect]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("transport/link/tx/lease", "2000")
+    config.insert_json5("transport/unicast/open_timeout", "1000")
+    return zenoh.open(config)

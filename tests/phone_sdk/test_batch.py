@@ -91,7 +91,7 @@ def test_garbage_bytes_are_a_typed_error():
 
 
 def test_batcher_aligns_batches_on_sequence_multiples_and_skips_before_not_before():
-    batcher = Batcher(NOT_BEFORE)
+    batcher = Batcher(NOT_BEFORE, batch_samples=10)
     # Not-before lies 4 ms after a grid point: the first sample sent is the next one, sequence 1.
     first_index = NOT_BEFORE // SAMPLE_PERIOD_NS + 1
     series = _series(57, first_index - 3)
@@ -109,7 +109,7 @@ def test_batcher_aligns_batches_on_sequence_multiples_and_skips_before_not_befor
 
 
 def test_batcher_flushes_at_a_jump_in_the_grid():
-    batcher = Batcher(0)
+    batcher = Batcher(0, batch_samples=10)
     batches = batcher.push(_series(13, 100)) + batcher.push(_series(5, 500))
     assert [b.sequence for b in batches] == [100, 110]
     assert batches[1].sample_count == 3

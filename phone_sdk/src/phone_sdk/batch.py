@@ -20,15 +20,18 @@ ACCELERATION = common_pb2.IMU_FIELD_ACCELERATION
 ROTATION_RATE = common_pb2.IMU_FIELD_ROTATION_RATE
 ALL_FIELDS = frozenset({ACCELERATION, ROTATION_RATE})
 
-ACCELERATION_SCALE_MPS2 = 0.002
+# The proto carries scales as float32: the encoder uses exactly the value the decoder will read.
+ACCELERATION_SCALE_MPS2 = float(np.float32(0.002))
 """m/s² per count: ±65.5 m/s² (6.7 g) in int16; its quantisation noise (0.6 mm/s² rms) is 30×
 below the paper's 0.02 m/s² motion threshold and far below phone accelerometer noise."""
 
-ROTATION_RATE_SCALE_RADPS = 0.001
+ROTATION_RATE_SCALE_RADPS = float(np.float32(0.001))
 """rad/s per count: ±32.8 rad/s in int16 (phone gyroscopes saturate near 34.9 rad/s)."""
 
-BATCH_SAMPLES = 10
-"""Samples per batch: 100 ms at 100 Hz (docs/protocol.md)."""
+BATCH_SAMPLES = 20
+"""Samples per batch: 200 ms at 100 Hz (docs/protocol.md). 100 ms batches cost 1.9 KB/s on the
+wire, over the 1.5 KB/s goal, because each batch carries ~100 bytes of headers, nonce and tag;
+200 ms batches measure 1.34 KB/s (BENCHMARKS.md, "Phone SDK")."""
 
 MAX_BATCH_SAMPLES = 1000
 """A decoder refuses batches claiming more samples (nothing legitimate is that large)."""
@@ -216,6 +219,7 @@ class Batcher:
         self.batch_samples = batch_samples
         self.saturated_counts = 0
         self._pending: list[UniformImuSeries] = []
+        self._next_start: tuple[int, int] | None = None  # (UTC ns, period) where the stream continues
 
     def push(self, series: UniformImuSeries) -> list[imu_pb2.ImuBatch]:
         """Add grid samples; returns the batches they complete."""
@@ -238,7 +242,24 @@ class Batcher:
             out.append(self._encode(run[offset:end]))
             offset = end
         self._pending = [run[offset:]] if offset < len(run) else []
+        self._next_start = (run.end_utc_ns, run.period_ns)
         return out
+
+    def next_completion_utc_ns(self) -> int | None:
+        """UTC of the grid sample that will complete the batch being filled (None: nothing pending).
+
+        A live sender runs the pipeline only once an input sample reaches this instant, so the
+        pipeline's per-call cost is paid about once per batch, with no added latency.
+        """
+        if self._pending:
+            start, period = self._pending[0].start_utc_ns, self._pending[0].period_ns
+        elif self._next_start is not None:
+            start, period = self._next_start
+        else:
+            return None
+        sequence = sequence_of(start, self.not_before_utc_ns, period)
+        last_sequence = (sequence // self.batch_samples + 1) * self.batch_samples - 1
+        return (self.not_before_utc_ns // period + last_sequence) * period
 
     def flush(self) -> list[imu_pb2.ImuBatch]:
         """Emit the partial batch now (end of stream, or a jump in the grid)."""

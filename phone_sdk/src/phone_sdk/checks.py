@@ -27,6 +27,7 @@ EARLIEST_UTC_NS = 946_684_800_000_000_000
 """2000-01-01 UTC: a wall clock before it is unset or garbage."""
 
 UNITS_WINDOW_SAMPLES = 200
+UNITS_CHECK_SAMPLES = 20
 UNITS_MEDIAN_LIMIT_G = 2.0
 """A hand-held phone's user acceleration has a median magnitude of 0.03–0.4 g in the real
 recordings (Swinging the highest); a median over 2 g means m/s² (or gravity) passed as g."""
@@ -105,6 +106,7 @@ class SampleChecker:
         self.rejections: Counter = Counter()
         self._last_since_boot_ns: int | None = None
         self._recent_magnitude_g: deque[float] = deque(maxlen=UNITS_WINDOW_SAMPLES)
+        self._unchecked_g: list[float] = []
 
     def _count(self, reason: str, count: int) -> None:
         if count:
@@ -120,14 +122,20 @@ class SampleChecker:
                     f"gravity has magnitude {np.median(gravity):.2f}: Core Motion gravity is in g (≈1), not m/s²"
                 )
         magnitude = np.linalg.norm(np.asarray(user_acceleration_g, dtype=np.float64).reshape(-1, 3), axis=1)
-        magnitude = magnitude[np.isfinite(magnitude)]
-        recent = np.r_[np.fromiter(self._recent_magnitude_g, float), magnitude][-UNITS_WINDOW_SAMPLES:]
-        if len(recent) >= 20 and np.median(recent) > UNITS_MEDIAN_LIMIT_G:
+        self._unchecked_g.extend(magnitude[np.isfinite(magnitude)].tolist())
+        # The median is judged once at least UNITS_CHECK_SAMPLES new samples have come in: a
+        # live phone pushing one sample at a time pays for it a few times a second only.
+        if len(self._unchecked_g) < UNITS_CHECK_SAMPLES:
+            return
+        recent = np.array([*self._recent_magnitude_g, *self._unchecked_g][-UNITS_WINDOW_SAMPLES:])
+        self._unchecked_g = []
+        median = float(np.median(recent))
+        if median > UNITS_MEDIAN_LIMIT_G:
             raise LikelyUnitsError(
-                f"user acceleration has a median magnitude of {np.median(recent):.1f} g over the last "
+                f"user acceleration has a median magnitude of {median:.1f} g over the last "
                 f"{len(recent)} samples: that is m/s² (or gravity included) passed as g"
             )
-        self._recent_magnitude_g.extend(magnitude.tolist()[-UNITS_WINDOW_SAMPLES:])
+        self._recent_magnitude_g.extend(recent.tolist())
 
     def accept(self, chunk: RawChunk) -> RawChunk:
         """The samples of ``chunk`` that pass every check, in order; the others are counted."""
@@ -145,7 +153,8 @@ class SampleChecker:
         # Sensor time must increase: compare each sample with the latest accepted before it.
         times = chunk.since_boot_ns
         floor = np.iinfo(np.int64).min if self._last_since_boot_ns is None else self._last_since_boot_ns
-        latest_before = np.maximum.accumulate(np.r_[floor, np.where(good, times, np.iinfo(np.int64).min)])[:-1]
+        candidates = np.where(good, times, np.iinfo(np.int64).min)
+        latest_before = np.maximum.accumulate(np.concatenate([np.array([floor], np.int64), candidates[:-1]]))
         forward = times > latest_before
         self._count("duplicate_time", int((good & (times == latest_before)).sum()))
         self._count("time_backwards", int((good & (times < latest_before)).sum()))

@@ -31,6 +31,10 @@ class ClockOptions:
         bucket_ns: since-boot span whose minimum offset becomes one envelope point.
         window_buckets: how many recent envelope points the drift line is fitted to.
         min_buckets_for_drift: envelope points needed before a drift slope is fitted.
+        min_drift_span_ns: the envelope points must also span this long before a slope is
+            fitted: over a short span the delivery jitter swamps any real drift.
+        max_drift_ppm: the fitted slope is clamped to ±this (crystals drift tens of ppm; NTP
+            slews at most 500 ppm): a wild slope extrapolated forward would misplace samples.
         step_threshold_ns: an envelope point this far from the model means the wall clock was
             stepped (set by the user or by NTP): the estimator starts over from that point.
     """
@@ -38,6 +42,8 @@ class ClockOptions:
     bucket_ns: int = 1_000_000_000
     window_buckets: int = 60
     min_buckets_for_drift: int = 10
+    min_drift_span_ns: int = 20_000_000_000
+    max_drift_ppm: float = 500.0
     step_threshold_ns: int = 500_000_000
 
     def __post_init__(self) -> None:
@@ -130,8 +136,8 @@ class BootClockEstimator:
         if len(since_boot_ns) == 0:
             return out
         buckets = since_boot_ns // self.options.bucket_ns
-        starts = np.flatnonzero(np.r_[True, buckets[1:] != buckets[:-1]])
-        ends = np.r_[starts[1:], len(buckets)]
+        starts = np.concatenate([[0], np.flatnonzero(buckets[1:] != buckets[:-1]) + 1])
+        ends = np.concatenate([starts[1:], [len(buckets)]])
         for start, end in zip(starts, ends):
             bucket = int(buckets[start])
             if self._bucket is not None and bucket > self._bucket:
@@ -210,7 +216,7 @@ class BootClockEstimator:
         times = np.array([t for t, _ in self._minima], dtype=np.int64)
         offsets = np.array([o for _, o in self._minima], dtype=np.float64)
         reference = int(times[-1])
-        if len(times) < self.options.min_buckets_for_drift:
+        if len(times) < self.options.min_buckets_for_drift or times[-1] - times[0] < self.options.min_drift_span_ns:
             self._line = _Line(reference, float(offsets.min()), 0.0)
             self._residual_sigma_ns = float(_MAD_TO_SIGMA * np.median(np.abs(offsets - np.median(offsets))))
             return
@@ -225,5 +231,9 @@ class BootClockEstimator:
             if keep.sum() < self.options.min_buckets_for_drift // 2:
                 keep[:] = True
                 break
+        limit = self.options.max_drift_ppm * 1e-6
+        if abs(slope) > limit:
+            slope = float(np.clip(slope, -limit, limit))
+            intercept = float(np.median(offsets[keep] - slope * x[keep]))
         self._line = _Line(reference, float(intercept), float(slope))
         self._residual_sigma_ns = float(sigma)

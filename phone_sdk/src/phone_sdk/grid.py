@@ -167,8 +167,9 @@ class GridResampler:
         if len(times) == 0:
             return []
         runs: list[UniformImuSeries] = []
-        previous_time = self._last_utc_ns
-        jumps = np.flatnonzero(np.diff(np.r_[times[0] if previous_time is None else previous_time, times]) > self.options.restart_after_ns)
+        previous_time = times[0] if self._last_utc_ns is None else self._last_utc_ns
+        steps = np.diff(times, prepend=np.int64(previous_time))
+        jumps = np.flatnonzero(steps > self.options.restart_after_ns)
         for piece_times, piece_values in zip(np.split(times, jumps), np.split(values, jumps)):
             if len(piece_times) == 0:
                 continue
@@ -186,7 +187,7 @@ class GridResampler:
         values = np.concatenate([samples.acceleration_mps2, samples.rotation_rate_radps], axis=1)
         # A sample must be later than every sample accepted before it.
         floor = np.iinfo(np.int64).min if self._last_utc_ns is None else self._last_utc_ns
-        running_max = np.maximum.accumulate(np.r_[floor, times])[:-1]
+        running_max = np.maximum.accumulate(np.concatenate([np.array([floor], np.int64), times[:-1]]))
         keep = times > running_max
         if not keep.all():
             duplicate = ~keep & (times == running_max)
@@ -199,7 +200,7 @@ class GridResampler:
         self, times: np.ndarray, values: np.ndarray, clock_uncertainty_ns: int, period: int
     ) -> list[UniformImuSeries]:
         if self._last_utc_ns is not None:
-            times = np.r_[self._last_utc_ns, times]
+            times = np.concatenate([np.array([self._last_utc_ns], np.int64), times])
             values = np.concatenate([self._last_values[None, :], values])
         if self._next_index is None:
             self._next_index = -(-int(times[0]) // period)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phone_sdk.checks import ClockError, RawChunk, SampleChecker, as_chunk
+from phone_sdk.checks import ChunkError, ClockError, RawChunk, SampleChecker, as_chunk
 from phone_sdk.clock import BootClockEstimator, ClockOptions
 from phone_sdk.filters import DEFAULT_CUTOFF_HZ, LowPassFilter
 from phone_sdk.grid import GridOptions, GridResampler, UniformImuSeries, concatenate
@@ -93,9 +93,12 @@ class ImuPipeline:
             ChunkError: shapes disagree or the chunk is too large.
             ClockError: no receipt times and no ``boot_utc_ns``.
         """
-        user_acceleration_g = np.asarray(user_acceleration_g, dtype=np.float64).reshape(-1, 3)
+        try:
+            user_acceleration_g = np.asarray(user_acceleration_g, dtype=np.float64).reshape(-1, 3)
+            seconds = np.asarray(seconds_since_boot, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as error:
+            raise ChunkError(f"chunk is not numeric arrays of the documented shapes: {error}") from error
         self.checker.check_core_motion_units(user_acceleration_g, gravity_g)
-        seconds = np.asarray(seconds_since_boot, dtype=np.float64).reshape(-1)
         # A NaN time cannot become an int: give it a sentinel that the checks reject as non-finite.
         since_boot_ns = seconds_to_ns(np.where(np.isfinite(seconds), seconds, 0.0))
         acceleration = core_motion_user_acceleration_to_mps2(user_acceleration_g)

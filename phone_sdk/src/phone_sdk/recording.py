@@ -183,7 +183,7 @@ def write_recording_csv(
     received = np.asarray(received_utc_ns, dtype=np.int64).reshape(-1)
     if len(received) != count or any(len(column) != count for column in columns):
         raise ValueError("every column must have one row per timestamp")
-    table = np.concatenate([column.reshape(count, -1) for column in columns], axis=1)
+    table = np.concatenate([column.reshape(count, column.shape[-1] if column.ndim > 1 else 1) for column in columns], axis=1)
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)

@@ -1,0 +1,256 @@
+"""Phone SDK costs: CPU per second of 100 Hz input, bytes on the wire, sample-to-subscriber latency.
+
+Runs a real PhoneSender in this process, fed the real TyRex iPhone Texting recording one Core
+Motion sample at a time in real time (as an app's CMMotionManager handler would), and a vehicle-side
+subscriber in a second process that decrypts every batch. Between them sits a TCP relay (in the
+subscriber's process) that counts every byte the phone's Zenoh session sends: protobuf, crypto,
+Zenoh framing; TCP/IP headers come on top and are estimated from the segment count.
+
+    .venv/bin/python benchmarks/phone_sdk_bench.py [--seconds 20] [--batch-samples 10 20]
+
+Also reports the pure pipeline's CPU alone (no network), over the whole recording.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+TEXTING = REPO / ".." / "shared" / "data" / "real_imu" / "tyrex" / "ios" / "Guillaume_iPhone5_NoDist_Texting"
+RIDE = "bench-ride"
+VEHICLE_ID = "bench-vehicle"
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+# -- the vehicle side (second process) ----------------------------------------------------------
+class CountingRelay:
+    """Forwards one TCP listener to one target, counting bytes each way."""
+
+    def __init__(self, listen_port: int, target_port: int) -> None:
+        self.to_vehicle = 0
+        self.to_phone = 0
+        self.segments_to_vehicle = 0
+        self._server = socket.create_server(("127.0.0.1", listen_port))
+        self._target = target_port
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self) -> None:
+        while True:
+            client, _ = self._server.accept()
+            upstream = socket.create_connection(("127.0.0.1", self._target))
+            for sock in (client, upstream):
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            threading.Thread(target=self._pump, args=(client, upstream, True), daemon=True).start()
+            threading.Thread(target=self._pump, args=(upstream, client, False), daemon=True).start()
+
+    def _pump(self, source: socket.socket, sink: socket.socket, phone_to_vehicle: bool) -> None:
+        while True:
+            try:
+                data = source.recv(65536)
+            except OSError:
+                return
+            if not data:
+                return
+            if phone_to_vehicle:
+                self.to_vehicle += len(data)
+                self.segments_to_vehicle += 1
+            else:
+                self.to_phone += len(data)
+            try:
+                sink.sendall(data)
+            except OSError:
+                return
+
+
+def run_subscriber(args: argparse.Namespace) -> int:
+    import zenoh
+    from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
+
+    from phone_sdk.batch import decode_batch
+    from phone_sdk.consent import open_batch_key, open_sealed_batch
+    from rendezvous.v1 import consent_pb2
+    from shared_proto.keys import ride_wildcard
+
+    zenoh_port = free_port()
+    relay = CountingRelay(args.relay_port, zenoh_port)
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{zenoh_port}"]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("transport/link/tx/lease", "2000")
+    config.insert_json5("transport/unicast/open_timeout", "1000")
+    session = zenoh.open(config)
+    secret = X25519PrivateKey.from_private_bytes(bytes.fromhex(args.vehicle_secret))
+    state: dict = {"key": None, "received": {}}
+    done = threading.Event()
+
+    def on_grant(sample) -> None:
+        message = consent_pb2.ConsentMessage.FromString(sample.payload.to_bytes())
+        if message.WhichOneof("body") == "grant":
+            state["key"] = open_batch_key(consent_pb2.ConsentGrant.FromString(message.grant.grant), secret)
+
+    def on_imu(sample) -> None:
+        payload = sample.payload.to_bytes()
+        batch = open_sealed_batch(payload, state["key"], RIDE)
+        decode_batch(batch)
+        state["received"][batch.sequence] = time.time_ns()
+
+    def on_alive(sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            done.set()
+
+    entities = [
+        session.declare_subscriber(ride_wildcard(RIDE, "grant"), on_grant),
+        session.declare_subscriber(ride_wildcard(RIDE, "imu"), on_imu),
+        session.liveliness().declare_subscriber(ride_wildcard(RIDE, "alive"), on_alive, history=True),
+    ]
+    print("ready", flush=True)
+    done.wait(timeout=args.timeout)
+    time.sleep(0.2)
+    for entity in entities:
+        entity.undeclare()
+    session.close()
+    print(json.dumps({"received": state["received"], "bytes_to_vehicle": relay.to_vehicle, "bytes_to_phone": relay.to_phone, "segments_to_vehicle": relay.segments_to_vehicle}), flush=True)
+    return 0
+
+
+# -- the phone side (this process) ---------------------------------------------------------------
+def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex: str, push: bool = True) -> dict:
+    """Stream ``seconds`` of the recording in real time; with ``push=False`` the same loop and
+    session run but no sample is pushed (the baseline to subtract: the app's own loop, Zenoh idle)."""
+    from phone_sdk.sender import PhoneSender, PhoneSenderOptions
+
+    relay_port = free_port()
+    subscriber = subprocess.Popen(
+        [sys.executable, __file__, "--subscriber", "--relay-port", str(relay_port), "--vehicle-secret", secret_hex, "--timeout", str(seconds + 30)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert subscriber.stdout.readline().strip() == "ready"
+    count = int(np.searchsorted(recording.seconds_since_boot, recording.seconds_since_boot[0] + seconds))
+    pushed_at: dict[int, int] = {}
+    options = PhoneSenderOptions(
+        ride_id=RIDE, vehicle_key=vehicle, connect_endpoints=(f"tcp/127.0.0.1:{relay_port}",), batch_samples=batch_samples
+    )
+    with PhoneSender(options) as sender:
+        sender.wait_for_subscriber(5.0)
+        time.sleep(0.3)
+        start_wall = time.monotonic()
+        cpu_start = time.process_time()
+        for i in range(count):
+            due = recording.seconds_since_boot[i] - recording.seconds_since_boot[0]
+            delay = due - (time.monotonic() - start_wall)
+            if delay > 0:
+                time.sleep(delay)
+            before = sender.stats.batches_sent
+            now = time.time_ns()
+            if not push:
+                continue
+            sender.push_core_motion(
+                recording.seconds_since_boot[i : i + 1],
+                recording.user_acceleration_g[i : i + 1],
+                recording.rotation_rate_radps[i : i + 1],
+                [now],
+                gravity_g=recording.gravity_g[i : i + 1],
+            )
+            if sender.stats.batches_sent > before:
+                pushed_at[sender.stats.last_sequence_sent] = now
+        cpu = time.process_time() - cpu_start
+        sent = sender.stats.batches_sent
+        payload_bytes = sender.stats.payload_bytes_sent
+    out, _ = subscriber.communicate(timeout=60)
+    report = json.loads(out.strip().splitlines()[-1])
+    received = {int(k): v for k, v in report["received"].items()}
+    latency_ms = np.array([(received[s] - t) / 1e6 for s, t in pushed_at.items() if s in received] or [np.nan])
+    data_seconds = recording.seconds_since_boot[count - 1] - recording.seconds_since_boot[0]
+    return {
+        "pushing": push,
+        "batch_samples": batch_samples,
+        "data_seconds": round(float(data_seconds), 2),
+        "batches_sent": sent,
+        "batches_received": len(received),
+        "cpu_percent_of_core": round(100 * cpu / data_seconds, 3),
+        "payload_bytes_per_s": round(payload_bytes / data_seconds),
+        "wire_bytes_per_s": round(report["bytes_to_vehicle"] / data_seconds),
+        "wire_bytes_back_per_s": round(report["bytes_to_phone"] / data_seconds),
+        "tcp_segments_per_s": round(report["segments_to_vehicle"] / data_seconds, 1),
+        "latency_ms_p50": round(float(np.percentile(latency_ms, 50)), 3),
+        "latency_ms_p99": round(float(np.percentile(latency_ms, 99)), 3),
+    }
+
+
+def pipeline_cpu(recording, batch_samples: int, vehicle) -> dict:
+    """The pure core alone (pipeline, batching, sealing; no Zenoh), one sample per push."""
+    from phone_sdk.batch import Batcher
+    from phone_sdk.consent import BatchSealer, DeviceKey, create_grant
+    from phone_sdk.pipeline import ImuPipeline
+
+    pipeline = ImuPipeline()
+    grant = create_grant(DeviceKey.generate(), RIDE, vehicle, now_utc_ns=0)
+    batcher, sealer = Batcher(0, grant.fields, batch_samples), BatchSealer(grant)
+    received = 1_796_000_000_000_000_000 + np.rint(recording.seconds_since_boot * 1e9).astype(np.int64) + 2_000_000
+    start = time.process_time()
+    for i in range(len(recording)):
+        for run in pipeline.push_core_motion(
+            recording.seconds_since_boot[i : i + 1], recording.user_acceleration_g[i : i + 1], recording.rotation_rate_radps[i : i + 1], received[i : i + 1]
+        ):
+            for batch in batcher.push(run):
+                sealer.seal(batch).SerializeToString()
+    cpu = time.process_time() - start
+    seconds = recording.seconds_since_boot[-1] - recording.seconds_since_boot[0]
+    return {"batch_samples": batch_samples, "data_seconds": round(float(seconds), 1), "cpu_percent_of_core": round(100 * cpu / seconds, 3), "us_per_sample": round(1e6 * cpu / len(recording), 1)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=20.0, help="real-time span streamed per setting (default 20)")
+    parser.add_argument("--batch-samples", type=int, nargs="+", default=[10, 20])
+    parser.add_argument("--subscriber", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--relay-port", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--vehicle-secret", help=argparse.SUPPRESS)
+    parser.add_argument("--timeout", type=float, default=60.0, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.subscriber:
+        return run_subscriber(args)
+
+    from cryptography.hazmat.primitives import serialization
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+    from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
+
+    from phone_sdk.recording import read_tyrex_ios
+    from rendezvous.v1 import common_pb2
+    from shared_proto.identity import vehicle_key_to_text
+
+    secret = X25519PrivateKey.generate()
+    raw = lambda key: key.public_key().public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)  # noqa: E731
+    vehicle = vehicle_key_to_text(
+        common_pb2.VehiclePublicKey(vehicle_id=VEHICLE_ID, encryption_key_x25519=raw(secret), signing_key_ed25519=raw(Ed25519PrivateKey.generate()))
+    )
+    secret_hex = secret.private_bytes(serialization.Encoding.Raw, serialization.PrivateFormat.Raw, serialization.NoEncryption()).hex()
+    recording = read_tyrex_ios(TEXTING)
+    print(f"machine: {os.cpu_count()} CPUs, {sys.platform}, python {sys.version.split()[0]}; date {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    for batch_samples in args.batch_samples:
+        print(json.dumps({"pure_core": pipeline_cpu(recording, batch_samples, vehicle)}), flush=True)
+    print(json.dumps({"zenoh_two_process_baseline": run_phone(recording, args.seconds, args.batch_samples[0], vehicle, secret_hex, push=False)}), flush=True)
+    for batch_samples in args.batch_samples:
+        print(json.dumps({"zenoh_two_process": run_phone(recording, args.seconds, batch_samples, vehicle, secret_hex)}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

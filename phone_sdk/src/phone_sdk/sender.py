@@ -1,0 +1,442 @@
+"""``PhoneSender``: the rider's phone on Zenoh (the thin adapter around the pure core).
+
+It owns one Zenoh session. On start it signs a grant for the one vehicle the rider chose, puts
+it on ``grant/{grant_id}`` and serves it from a queryable there; declares the liveliness token
+``alive/{grant_id hex}``; answers the vehicle's ClockProbes on ``clock/{vehicle_id}``; and
+delivers verified MatchResults from ``match/{vehicle_id}`` to the app. Pushed motion samples go
+through :class:`phone_sdk.pipeline.ImuPipeline`, are cut into batches, sealed and put on
+``imu/{grant_id}``; the last ``history_s`` of sealed batches is served by a queryable on that
+key, so a vehicle that arrives late (or reconnects) still gets a full window.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections import Counter, deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from phone_sdk.batch import BATCH_SAMPLES, Batcher
+from phone_sdk.checks import MAX_CHUNK_SAMPLES, ChunkError
+from phone_sdk.consent import (
+    BatchSealer,
+    DeviceKey,
+    Grant,
+    MatchResultError,
+    create_grant,
+    create_revocation,
+    parse_fields,
+    parse_vehicle_key,
+    verify_match_result,
+)
+from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+from phone_sdk.grid import UniformImuSeries
+from phone_sdk.motion import MotionMonitor, MotionStatus
+from phone_sdk.pipeline import ImuPipeline, PipelineOptions
+from rendezvous.v1 import clock_pb2, common_pb2, match_pb2
+from shared_proto.contract import MAX_MESSAGE_BYTES
+from shared_proto.keys import alive_key, check_id, clock_key, grant_id_hex, grant_key, imu_key, match_key
+
+LOGGER = logging.getLogger("phone_sdk.sender")
+
+MAX_BUFFERED_SAMPLES = 100
+"""Samples held before the pipeline runs regardless (1 s at 100 Hz): bounds latency if the
+completion estimate is off (a clock step, a stalled sensor)."""
+
+
+def _rows(values, width: int | None, dtype=np.float64) -> np.ndarray:
+    """``values`` as [N] (width None) or [N, width] of ``dtype``; raises :class:`ChunkError`."""
+    try:
+        array = np.asarray(values, dtype=dtype)
+        array = array.reshape(-1) if width is None else array.reshape(-1, width)
+    except (TypeError, ValueError) as error:
+        raise ChunkError(f"chunk is not numeric arrays of the documented shapes: {error}") from error
+    if len(array) > MAX_CHUNK_SAMPLES:
+        raise ChunkError(f"chunk of {len(array)} samples exceeds {MAX_CHUNK_SAMPLES}: split it")
+    return array
+
+
+def _same_length(first: np.ndarray, *others: np.ndarray | None) -> None:
+    if any(other is not None and len(other) != len(first) for other in others):
+        raise ChunkError("every array of a chunk must have one row per sample")
+
+
+@dataclass(frozen=True)
+class PhoneSenderOptions:
+    """How a :class:`PhoneSender` connects, what it shares and for how long.
+
+    Attributes:
+        ride_id: the ride's id from the booking.
+        vehicle_key: the vehicle's public identity (``rdzv-vehicle-v1:...`` text or message).
+        device_key: the rider device's Ed25519 key (a fresh one if None; an app keeps its own).
+        fields: what is shared: ``"acceleration"``, ``"rotation_rate"`` (nothing else exists).
+        validity_minutes: how long the grant lasts (at most 30 minutes).
+        cutoff_hz: low-pass cut-off of the IMU pipeline.
+        boot_utc_ns: known UTC of boot for samples pushed without receipt times (replays).
+        mode: Zenoh mode (``peer``, ``client``).
+        connect_endpoints, listen_endpoints: Zenoh locators, e.g. ``tcp/127.0.0.1:7447``.
+        zenoh_config_file: a full Zenoh JSON5 config (TLS, credentials) to start from.
+        multicast_scouting: off by default (explicit endpoints).
+        lease_ms: Zenoh link lease: a vanished peer is noticed within about this long.
+        history_s: how much of the sealed stream the history queryable serves.
+        batch_samples: samples per ImuBatch (10 = 100 ms, docs/protocol.md).
+        on_match: called with each MatchResult that the granted vehicle signed for this grant.
+        on_motion: called when the last 5 s change between enough and too little motion.
+        now_utc_ns: the phone's UTC clock (its wall clock).
+    """
+
+    ride_id: str
+    vehicle_key: str | common_pb2.VehiclePublicKey
+    device_key: DeviceKey | None = None
+    fields: tuple[str, ...] = ("acceleration", "rotation_rate")
+    validity_minutes: float = 10.0
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ
+    boot_utc_ns: int | None = None
+    mode: str = "peer"
+    connect_endpoints: tuple[str, ...] = ()
+    listen_endpoints: tuple[str, ...] = ()
+    zenoh_config_file: Path | None = None
+    multicast_scouting: bool = False
+    lease_ms: int = 2000
+    history_s: float = 10.0
+    batch_samples: int = BATCH_SAMPLES
+    on_match: Callable[[match_pb2.MatchResult], None] | None = None
+    on_motion: Callable[[MotionStatus], None] | None = None
+    now_utc_ns: Callable[[], int] = time.time_ns
+
+    def __post_init__(self) -> None:
+        check_id(self.ride_id, "ride id")
+        parse_vehicle_key(self.vehicle_key)
+        parse_fields(self.fields)
+        if self.history_s < 0 or self.batch_samples < 1 or self.lease_ms < 100:
+            raise ValueError("history_s >= 0, batch_samples >= 1 and lease_ms >= 100 are required")
+
+    def zenoh_config(self) -> zenoh.Config:
+        """The session's config: the file's (if any) with the settings of ../shared/notes/zenoh.md."""
+        config = zenoh.Config.from_file(str(self.zenoh_config_file)) if self.zenoh_config_file else zenoh.Config()
+        config.insert_json5("mode", json.dumps(self.mode))
+        if self.connect_endpoints:
+            config.insert_json5("connect/endpoints", json.dumps(list(self.connect_endpoints)))
+        if self.listen_endpoints:
+            config.insert_json5("listen/endpoints", json.dumps(list(self.listen_endpoints)))
+        config.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        config.insert_json5("transport/link/tx/lease", str(self.lease_ms))
+        # Without it close() can wait 10 s on a half-open link (eclipse-zenoh/zenoh#2675).
+        config.insert_json5("transport/unicast/open_timeout", "1000")
+        return config
+
+
+@dataclass
+class SenderStats:
+    """What the sender did, for the app and for benchmarks."""
+
+    batches_sent: int = 0
+    payload_bytes_sent: int = 0
+    history_replies: int = 0
+    clock_replies: int = 0
+    matches_delivered: int = 0
+    last_sequence_sent: int | None = None
+    rejections: Counter = field(default_factory=Counter)
+
+
+class PhoneSender:
+    """The rider's phone end. Use as a context manager, or call :meth:`close`.
+
+    Thread-safe: samples may be pushed from one app thread while Zenoh's threads serve queries
+    and deliver results.
+    """
+
+    def __init__(self, options: PhoneSenderOptions) -> None:
+        self.options = options
+        self.device_key = options.device_key or DeviceKey.generate()
+        now = options.now_utc_ns()
+        self.grant: Grant = create_grant(
+            self.device_key,
+            options.ride_id,
+            options.vehicle_key,
+            fields=options.fields,
+            validity_minutes=options.validity_minutes,
+            now_utc_ns=now,
+        )
+        self.stats = SenderStats()
+        self.pipeline = ImuPipeline(PipelineOptions(cutoff_hz=options.cutoff_hz, boot_utc_ns=options.boot_utc_ns))
+        self.motion = MotionMonitor(options.on_motion)
+        self._batcher = Batcher(self.grant.not_before_utc_ns, self.grant.fields, options.batch_samples)
+        self._sealer = BatchSealer(self.grant)
+        self._history: deque[tuple[int, int, bytes]] = deque()  # (sequence, first sample utc, sealed bytes)
+        self._consent_message = self.grant.consent_message()
+        self._lock = threading.RLock()
+        self._closed = False
+        self._revoked = False
+        self._buffer: list[tuple] = []
+        self._buffer_kind: tuple | None = None
+        self._buffered = 0
+        self._drain_at_since_boot_ns: float | None = None
+        ride, grant_id, vehicle_id = options.ride_id, self.grant.grant_id, self.grant.vehicle.vehicle_id
+        self.imu_key = imu_key(ride, grant_id)
+        self.grant_key = grant_key(ride, grant_id)
+        self.clock_key = clock_key(ride, vehicle_id)
+        self._session = zenoh.open(options.zenoh_config())
+        try:
+            session = self._session
+            self._entities = [
+                session.declare_queryable(self.grant_key, self._on_grant_query),
+                session.declare_queryable(self.imu_key, self._on_history_query),
+                session.declare_queryable(self.clock_key, self._on_clock_query),
+                session.declare_subscriber(match_key(ride, vehicle_id), self._on_match_sample),
+                session.liveliness().declare_token(alive_key(ride, grant_id_hex(grant_id))),
+            ]
+            self._imu_publisher = session.declare_publisher(
+                self.imu_key, congestion_control=zenoh.CongestionControl.BLOCK, express=True
+            )
+            self._grant_publisher = session.declare_publisher(self.grant_key, congestion_control=zenoh.CongestionControl.BLOCK)
+            self._grant_publisher.put(self._consent_message)
+        except Exception:
+            self._session.close()
+            raise
+
+    # -- lifecycle ----------------------------------------------------------------------------
+    def __enter__(self) -> PhoneSender:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Send what is pending, undeclare everything and close the session (idempotent, < 1 s)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._drain()
+            if not self._revoked:
+                self._publish(self._batcher.flush())
+            self._closed = True
+        for entity in (*self._entities, self._imu_publisher, self._grant_publisher):
+            entity.undeclare()
+        self._session.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def rejections(self) -> Counter:
+        """Everything rejected so far, by reason: input samples and messages from the network."""
+        return self.pipeline.rejections + self.stats.rejections
+
+    # -- the app's side -----------------------------------------------------------------------
+    def push_core_motion(
+        self,
+        seconds_since_boot,
+        user_acceleration_g,
+        rotation_rate_radps,
+        received_utc_ns=None,
+        *,
+        gravity_g=None,
+    ) -> int:
+        """Push CMDeviceMotion-like samples, one or many (see :meth:`ImuPipeline.push_core_motion`).
+
+        ``received_utc_ns`` defaults to now for every sample (a live app calls this as Core
+        Motion delivers). Samples wait in a small buffer until they complete a batch, then run
+        through the pipeline together (same result, a fraction of the CPU). Returns the number
+        of batches sent by this call.
+
+        Raises:
+            ChunkError: shapes disagree or the chunk is too large (nothing of it is kept).
+            LikelyUnitsError: the buffered samples look like m/s² passed as g (they are dropped).
+        """
+        seconds = _rows(seconds_since_boot, None)
+        columns = (_rows(user_acceleration_g, 3), _rows(rotation_rate_radps, 3), None if gravity_g is None else _rows(gravity_g, 3))
+        received = self._receipts(received_utc_ns, len(seconds))
+        _same_length(seconds, received, *columns)
+        newest_ns = seconds[-1] * 1e9 if len(seconds) and np.isfinite(seconds[-1]) else None
+        return self._buffer_push(("core_motion", received is None, gravity_g is None), (seconds, *columns[:2], received, columns[2]), newest_ns)
+
+    def push_android(self, elapsed_realtime_ns, linear_acceleration_mps2, gyroscope_radps, received_utc_ns=None) -> int:
+        """Push Android-style samples (see :meth:`ImuPipeline.push_android`); returns batches sent."""
+        elapsed = _rows(elapsed_realtime_ns, None, np.int64)
+        columns = (_rows(linear_acceleration_mps2, 3), _rows(gyroscope_radps, 3))
+        received = self._receipts(received_utc_ns, len(elapsed))
+        _same_length(elapsed, received, *columns)
+        newest_ns = float(elapsed[-1]) if len(elapsed) else None
+        return self._buffer_push(("android", received is None), (elapsed, *columns, received), newest_ns)
+
+    def flush(self) -> int:
+        """Run everything buffered through the pipeline now (a partial batch stays pending)."""
+        with self._lock:
+            self._check_open()
+            return self._drain()
+
+    def _receipts(self, received_utc_ns, count: int) -> np.ndarray | None:
+        if received_utc_ns is not None:
+            return _rows(received_utc_ns, None, np.int64)
+        if self.options.boot_utc_ns is not None:
+            return None
+        return np.full(count, self.options.now_utc_ns(), dtype=np.int64)
+
+    def _buffer_push(self, kind: tuple, arrays: tuple, newest_since_boot_ns: float | None) -> int:
+        with self._lock:
+            self._check_open()
+            if len(arrays[0]) == 0:
+                return 0
+            sent = 0
+            if self._buffer and kind != self._buffer_kind:
+                sent += self._drain()
+            self._buffer.append(arrays)
+            self._buffer_kind = kind
+            self._buffered += len(arrays[0])
+            due = (
+                self._drain_at_since_boot_ns is None
+                or self._buffered >= MAX_BUFFERED_SAMPLES
+                or (newest_since_boot_ns is not None and newest_since_boot_ns >= self._drain_at_since_boot_ns)
+            )
+            if due:
+                sent += self._drain()
+            return sent
+
+    def _drain(self) -> int:
+        if not self._buffer:
+            return 0
+        parts, kind = self._buffer, self._buffer_kind
+        self._buffer, self._buffered = [], 0
+        joined = [None if part[0] is None else np.concatenate(part) for part in zip(*parts)]
+        if kind[0] == "core_motion":
+            seconds, user, rotation, received, gravity = joined
+            runs = self.pipeline.push_core_motion(seconds, user, rotation, received, gravity_g=gravity)
+            last_since_boot_ns = int(round(seconds[-1] * 1e9)) if np.isfinite(seconds[-1]) else None
+        else:
+            elapsed, linear, gyroscope, received = joined
+            runs = self.pipeline.push_android(elapsed, linear, gyroscope, received)
+            last_since_boot_ns = int(elapsed[-1])
+        sent = self._send_runs(runs)
+        self._drain_at_since_boot_ns = self._next_drain(last_since_boot_ns)
+        return sent
+
+    def _next_drain(self, last_since_boot_ns: int | None) -> float | None:
+        """Since-boot time of the input sample that will complete the pending batch."""
+        completion_utc_ns = self._batcher.next_completion_utc_ns()
+        if completion_utc_ns is None or last_since_boot_ns is None:
+            return None
+        if self.pipeline.clock.ready:
+            offset_ns = self.pipeline.clock.offset_ns(last_since_boot_ns)
+        elif self.options.boot_utc_ns is not None:
+            offset_ns = self.options.boot_utc_ns
+        else:
+            return None
+        return float(completion_utc_ns - offset_ns)
+
+    def revoke(self) -> None:
+        """Withdraw the grant: publish the revocation, serve it instead of the grant, send no more."""
+        with self._lock:
+            self._check_open()
+            self._revoked = True
+            self._consent_message = create_revocation(self.device_key, self.grant, now_utc_ns=self.options.now_utc_ns())
+            self._history.clear()
+            self._grant_publisher.put(self._consent_message)
+
+    # -- internals ----------------------------------------------------------------------------
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the PhoneSender is closed")
+
+    def _send_runs(self, runs: list[UniformImuSeries]) -> int:
+        sent = 0
+        for run in runs:
+            self.motion.push(run)
+            if self._revoked:
+                continue
+            sent += self._publish(self._batcher.push(run))
+        return sent
+
+    def _publish(self, batches) -> int:
+        sent = 0
+        for batch in batches:
+            if batch.first_sample_utc_ns > self.grant.not_after_utc_ns:
+                self.stats.rejections["after_grant_expiry"] += 1
+                continue
+            payload = self._sealer.seal(batch).SerializeToString()
+            self._imu_publisher.put(payload)
+            self.stats.batches_sent += 1
+            self.stats.payload_bytes_sent += len(payload)
+            self.stats.last_sequence_sent = batch.sequence
+            self._remember(batch.sequence, batch.first_sample_utc_ns, payload)
+            sent += 1
+        return sent
+
+    def _remember(self, sequence: int, first_utc_ns: int, payload: bytes) -> None:
+        self._history.append((sequence, first_utc_ns, payload))
+        horizon = first_utc_ns - int(self.options.history_s * 1e9)
+        while self._history and self._history[0][1] < horizon:
+            self._history.popleft()
+
+    # -- Zenoh callbacks (Zenoh's threads: never block, never raise) -----------------------------
+    def wait_for_subscriber(self, timeout_s: float) -> bool:
+        """Block until something subscribes to this grant's batches (or the timeout); True if so."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._imu_publisher.matching_status.matching:
+                return True
+            time.sleep(0.01)
+        return self._imu_publisher.matching_status.matching
+
+    def _on_grant_query(self, query: zenoh.Query) -> None:
+        try:
+            query.reply(self.grant_key, self._consent_message)
+        except zenoh.ZError as error:
+            LOGGER.debug("grant reply failed: %s", error)
+
+    def _on_history_query(self, query: zenoh.Query) -> None:
+        with self._lock:
+            batches = [payload for _, _, payload in self._history]
+        try:
+            for payload in batches:
+                query.reply(self.imu_key, payload)
+            self.stats.history_replies += 1
+        except zenoh.ZError as error:
+            LOGGER.debug("history reply failed: %s", error)
+
+    def _on_clock_query(self, query: zenoh.Query) -> None:
+        receive_utc_ns = self.options.now_utc_ns()
+        payload = query.payload
+        if payload is None or len(payload) > MAX_MESSAGE_BYTES:
+            self.stats.rejections["clock_probe_malformed"] += 1
+            return
+        try:
+            probe = clock_pb2.ClockProbe.FromString(payload.to_bytes())
+        except Exception:  # noqa: BLE001 - any undecodable probe is counted, never raised into Zenoh
+            self.stats.rejections["clock_probe_malformed"] += 1
+            return
+        reply = clock_pb2.ClockReply(
+            probe_id=probe.probe_id,
+            vehicle_send_utc_ns=probe.vehicle_send_utc_ns,
+            phone_receive_utc_ns=receive_utc_ns,
+            phone_send_utc_ns=self.options.now_utc_ns(),
+        )
+        try:
+            query.reply(self.clock_key, reply.SerializeToString())
+            self.stats.clock_replies += 1
+        except zenoh.ZError as error:
+            LOGGER.debug("clock reply failed: %s", error)
+
+    def _on_match_sample(self, sample: zenoh.Sample) -> None:
+        if len(sample.payload) > MAX_MESSAGE_BYTES:
+            self.stats.rejections["match_too_large"] += 1
+            return
+        try:
+            result = verify_match_result(sample.payload.to_bytes(), self.grant)
+        except MatchResultError as error:
+            self.stats.rejections[f"match_{error}"] += 1
+            return
+        self.stats.matches_delivered += 1
+        if self.options.on_match is not None:
+            try:
+                self.options.on_match(result)
+            except Exception:  # noqa: BLE001 - an app callback's failure must not kill Zenoh's thread
+                LOGGER.exception("on_match callback raised")

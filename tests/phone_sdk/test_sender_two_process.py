@@ -1,0 +1,115 @@
+"""Two real processes over Zenoh on loopback: the phone (``python -m phone_sdk replay``) and a
+vehicle-side subscriber (``zenoh_subscriber.py``) that decrypts what it receives."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cryptography.hazmat.primitives import serialization
+
+from phone_sdk.batch import ACCELERATION_SCALE_MPS2, ROTATION_RATE_SCALE_RADPS
+from phone_sdk.grid import SAMPLE_PERIOD_NS
+from phone_sdk.pipeline import process_csv
+from phone_sdk.recording import write_recording_csv
+from phone_sdk.samples import STANDARD_GRAVITY_MPS2
+
+from .conftest import free_port
+
+pytestmark = pytest.mark.slow
+SUBSCRIBER = Path(__file__).with_name("zenoh_subscriber.py")
+RIDE = "ride-two-proc"
+
+
+def _recording(path: Path, seconds: float) -> Path:
+    rng = np.random.default_rng(7)
+    times = 2000.0 + np.cumsum(rng.uniform(0.0099, 0.0106, int(seconds * 97)))
+    physical = np.stack([np.sin(2 * np.pi * 1.7 * times), 0.5 * np.cos(2 * np.pi * 0.8 * times), 0.2 * np.sin(times)], axis=1)
+    rotation = np.stack([0.4 * np.cos(2 * np.pi * 1.2 * times), 0.1 * np.sin(times), 0 * times], axis=1)
+    received = (1_796_000_000_000_000_000 + times * 1e9 + rng.exponential(2e6, len(times)) + 3e5).astype(np.int64)
+    return write_recording_csv(path, times, np.maximum.accumulate(received), -physical / STANDARD_GRAVITY_MPS2, rotation)
+
+
+def _secret_hex(vehicle) -> str:
+    return vehicle.encryption_private.private_bytes(
+        serialization.Encoding.Raw, serialization.PrivateFormat.Raw, serialization.NoEncryption()
+    ).hex()
+
+
+def _subscriber(vehicle, out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, str(SUBSCRIBER), "--ride", RIDE, "--vehicle-id", vehicle.public.vehicle_id, "--vehicle-secret", _secret_hex(vehicle), "--out", str(out), "--timeout", "40", *extra]
+    )
+
+
+def _phone(vehicle, recording: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "phone_sdk", "replay", str(recording), "--ride", RIDE, "--vehicle-key", vehicle.text, "--no-progress", *extra],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _contiguous(batches: list[dict], samples: dict) -> bool:
+    """Each batch starts where the previous one ended: no sample missing or repeated."""
+    for previous, current in zip(batches, batches[1:]):
+        if current["sequence"] != previous["sequence"] + len(samples[str(previous["sequence"])]["gap"]):
+            return False
+    return True
+
+
+def test_every_sample_arrives_once_in_order_equal_to_offline_and_only_for_the_right_key(tmp_path, vehicle):
+    recording = _recording(tmp_path / "imu" / "rider.csv", seconds=4.0)
+    port = free_port()
+    out = tmp_path / "seen.json"
+    subscriber = _subscriber(vehicle, out, "--listen", f"tcp/127.0.0.1:{port}")
+    phone = _phone(vehicle, recording, "--connect", f"tcp/127.0.0.1:{port}", "--speed", "4", "--wait-for-vehicle", "10", "--linger", "1")
+    phone_out, _ = phone.communicate(timeout=60)
+    assert phone.returncode == 0
+    assert subscriber.wait(timeout=60) == 0
+    done = json.loads(phone_out.strip().splitlines()[-1])
+    seen = json.loads(out.read_text())
+
+    live = seen["live"]
+    sequences = [batch["sequence"] for batch in live]
+    assert len(live) == done["batches_sent"] > 0
+    assert sequences == sorted(set(sequences))  # once each, in order
+    assert _contiguous(live, seen["samples"])
+    assert seen["wrong_key_opened"] is False and seen["wrong_batch_key_opened"] is False
+    assert seen["clock_replies"] == 1
+
+    # What arrived is the offline pipeline's output, sample for sample (quantised by the codec),
+    # later by a whole number of grid periods: the replay moves the recording to now, after the
+    # grant's not-before, so the first sample sent is the offline series' first.
+    offline = process_csv(recording)
+    assert (seen["samples"][str(sequences[0])]["start_utc_ns"] - offline.start_utc_ns) % SAMPLE_PERIOD_NS == 0
+    acceleration = np.concatenate([seen["samples"][str(s)]["acceleration_mps2"] for s in sequences])
+    rotation = np.concatenate([seen["samples"][str(s)]["rotation_rate_radps"] for s in sequences])
+    expected = offline[: len(acceleration)]
+    assert len(expected) == len(acceleration) == len(offline)
+    assert np.allclose(acceleration, np.rint(expected.acceleration_mps2 / ACCELERATION_SCALE_MPS2) * ACCELERATION_SCALE_MPS2, rtol=0, atol=1e-9)
+    assert np.allclose(rotation, np.rint(expected.rotation_rate_radps / ROTATION_RATE_SCALE_RADPS) * ROTATION_RATE_SCALE_RADPS, rtol=0, atol=1e-9)
+
+
+def test_a_vehicle_that_drops_off_and_comes_back_gets_the_history_and_the_phone_carries_on(tmp_path, vehicle):
+    recording = _recording(tmp_path / "rider.csv", seconds=6.0)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    phone = _phone(vehicle, recording, "--listen", endpoint, "--speed", "1", "--linger", "3")
+    first = _subscriber(vehicle, tmp_path / "first.json", "--connect", endpoint, "--stop-after-batches", "4")
+    assert first.wait(timeout=30) == 3  # died abruptly, no clean close: the link is simply lost
+    second = _subscriber(vehicle, tmp_path / "second.json", "--connect", endpoint)
+    phone_out, _ = phone.communicate(timeout=60)
+    assert phone.returncode == 0
+    assert second.wait(timeout=60) == 0
+    done = json.loads(phone_out.strip().splitlines()[-1])
+    seen = json.loads((tmp_path / "second.json").read_text())
+    # The history (10 s) reaches back to the first batch; live batches continue after it.
+    by_sequence = {batch["sequence"]: batch for batch in seen["history"] + seen["live"]}
+    union = [by_sequence[s] for s in sorted(by_sequence)]
+    assert len(union) == done["batches_sent"]
+    assert _contiguous(union, seen["samples"])
+    assert seen["history"] and seen["live"]
+    assert [b["sequence"] for b in seen["history"]] == sorted(b["sequence"] for b in seen["history"])
