@@ -10,10 +10,10 @@ from vehicle_sdk.perception.types import Detections, Frame
 from .conftest import moving_block_frames
 
 
-def _recorded(boxes, with_shoulders=True) -> dict[int, Detections]:
+def _recorded(boxes, with_shoulders=True, track_id=7) -> dict[int, Detections]:
     out = {}
     for i, box in enumerate(boxes):
-        found = Detections(box[None], [0.9], [7])
+        found = Detections(box[None], [0.9], [track_id])
         if with_shoulders:
             cx = (box[0] + box[2]) / 2
             found = found.with_shoulders([[[cx + 10, box[1] + 20, 0.9], [cx - 10, box[1] + 20, 0.9]]])
@@ -48,15 +48,35 @@ def test_detection_every_third_frame_is_bridged_by_the_flow() -> None:
     assert len({int(r.tracks.track_id[0]) for r in results[2:]}) == 1
 
 
-def test_pose_every_other_frame_carries_shoulder_offsets_between_runs() -> None:
+class _CountingShoulders(KeepShoulders):
+    def __init__(self) -> None:
+        self.calls: list[list[int]] = []
+
+    def estimate(self, frame: Frame, tracks: Detections) -> Detections:
+        self.calls.append(tracks.track_id.tolist())
+        return tracks
+
+
+def test_pose_every_other_frame_carries_shoulder_offsets_between_turns() -> None:
     frames, boxes = moving_block_frames(4, velocity_px=(5, 0))
-    per_frame = _recorded(boxes)
+    per_frame = _recorded(boxes, track_id=8)  # (id + frame) even: the pose model runs on frames 0 and 2
     for i in (1, 3):
         per_frame[i] = per_frame[i].with_shoulders(np.zeros((1, 2, 3)))
     front_end = FrontEnd(RecordedDetector(per_frame), RecordedTracks(), KeepShoulders(), FrontEndOptions(pose_every=2))
     results = [front_end.process(Frame(i, i, image)) for i, image in enumerate(frames)]
     offset = results[1].tracks.shoulders_px[0, 0, :2] - results[1].tracks.centre_px[0]
     np.testing.assert_allclose(offset, results[0].tracks.shoulders_px[0, 0, :2] - results[0].tracks.centre_px[0], atol=1e-4)
+    assert "shoulders" not in results[1].stage_ms
+
+
+def test_tracks_take_turns_with_the_pose_model() -> None:
+    frames, boxes = moving_block_frames(4)
+    per_frame = {i: Detections.concatenate([Detections(b[None], [1], [t]) for t in (0, 1, 2)]) for i, b in enumerate(boxes)}
+    shoulders = _CountingShoulders()
+    front_end = FrontEnd(RecordedDetector(per_frame), RecordedTracks(), shoulders, FrontEndOptions(pose_every=3))
+    for i, image in enumerate(frames):
+        front_end.process(Frame(i, i, image))
+    assert shoulders.calls == [[0], [2], [1], [0]]
 
 
 def test_shift_by_flow_moves_boxes_and_found_shoulders_only() -> None:

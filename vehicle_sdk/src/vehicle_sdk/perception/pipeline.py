@@ -1,9 +1,9 @@
 """The perception front end: frame in, tracked people with shoulders and superpixel flows out.
 
     frame (any size) -> working size (691x389) -> person detector (every ``detect_every`` frames; between
-    them the last detections are carried by the flow) -> tracker -> shoulders (every ``pose_every`` frames;
-    between them each track keeps its shoulders' offset from the box centre) -> DIS flow -> temporal
-    superpixels per track
+    them the last detections are carried by the flow) -> tracker -> shoulders (each track every ``pose_every``
+    frames, tracks taking turns; between turns a track keeps its shoulders' offsets from the box centre)
+    -> DIS flow -> temporal superpixels per track
 
 Each stage is a protocol (see its module), so tests and recordings can swap any of them. Every frame's
 output is also appended to a :class:`~vehicle_sdk.features.PerceptionLog`, which
@@ -37,7 +37,7 @@ class FrontEndOptions:
     Attributes:
         size_px: (width, height) everything is computed at; features are in these pixels.
         detect_every: run the detector on every n-th frame (1 = every frame).
-        pose_every: run the shoulder model on every n-th frame.
+        pose_every: run the shoulder model on each track every n-th frame (tracks take turns).
     """
 
     size_px: tuple[int, int] = WORKING_SIZE_PX
@@ -143,9 +143,13 @@ class FrontEnd:
         tracks = self.tracker.update(detections)
         lap("track")
 
-        estimated = index % self.options.pose_every == 0
-        if estimated:
-            tracks = self.shoulders.estimate(working, tracks)
+        # Each track gets the pose model every pose_every frames, tracks staggered by id so the cost per
+        # frame stays even; between its turns a track keeps its shoulders' offsets from the box centre.
+        estimated = (tracks.track_id + index) % self.options.pose_every == 0
+        if estimated.any():
+            shoulders = tracks.shoulders_px.copy()
+            shoulders[estimated] = self.shoulders.estimate(working, tracks[estimated]).shoulders_px
+            tracks = tracks.with_shoulders(shoulders)
             lap("shoulders")
         tracks = self._carry_shoulders(tracks, estimated)
 
@@ -161,16 +165,16 @@ class FrontEnd:
         self._count += 1
         return FrameResult(index, frame.utc_ns, image, tracks, superpixels, timings)
 
-    def _carry_shoulders(self, tracks: Detections, estimated: bool) -> Detections:
-        """On frames the pose model ran, remember each track's shoulder offsets from its box centre; on the
-        frames between, place the shoulders at those offsets."""
+    def _carry_shoulders(self, tracks: Detections, estimated: np.ndarray) -> Detections:
+        """Rows where the pose model ran (``estimated``, bool [N]) refresh their track's shoulder offsets from
+        the box centre; the other rows get their shoulders placed at those offsets."""
         shoulders = tracks.shoulders_px.copy()
         centres = tracks.centre_px
         for row, track in enumerate(tracks.track_id):
             track = int(track)
             known = self._shoulder_offsets.setdefault(track, np.zeros((2, 3), np.float32))
             for side in range(2):
-                if estimated:
+                if estimated[row]:
                     found = shoulders[row, side, 2] > 0
                     known[side] = (*(shoulders[row, side, :2] - centres[row]), shoulders[row, side, 2]) if found else 0
                 elif known[side, 2] > 0:

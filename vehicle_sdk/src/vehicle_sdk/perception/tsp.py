@@ -50,12 +50,12 @@ class TspOptions:
 
     crop_px: tuple[int, int] = (40, 80)
     superpixels: int = 16
-    compactness: float = 20.0
+    compactness: float = 30.0
     iterations: int = 2
     initial_iterations: int = 6
     prior_weight: float = 40.0
-    min_area_fraction: float = 0.25
-    split_area_fraction: float = 2.2
+    min_area_fraction: float = 0.1
+    split_area_fraction: float = 3.0
     reid_frames: int = 30
     reid_colour: float = 25.0
     max_unseen_frames: int = 30
