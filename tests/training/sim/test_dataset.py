@@ -1,21 +1,30 @@
 import json
 
+import pytest
 from training.dataset import scene_split
 
 from training.sim.dataset import DatasetOptions, make_dataset, scene_seed
 
+OPTIONS = DatasetOptions(seed=3, train=2, validation=1, test=1, seconds=1.0)
 
-def test_dataset_is_split_by_scene_with_manifest_and_deterministic(tmp_path) -> None:
-    options = DatasetOptions(seed=3, train=2, validation=1, test=1, seconds=1.0)
-    manifest = make_dataset(options, tmp_path / "a", progress=False)
-    assert manifest["simulated"] is True
-    splits = json.loads((tmp_path / "a" / "splits.json").read_text())
+
+def test_dataset_is_split_by_scene_with_a_manifest(tmp_path) -> None:
+    manifest = make_dataset(OPTIONS, tmp_path, progress=False)
+    assert manifest["simulated"] is True and len(manifest["scenes"]) == 4
+    splits = json.loads((tmp_path / "splits.json").read_text())
     assert splits == {"train": ["train_00000", "train_00001"], "val": ["val_00000"], "test": ["test_00000"]}
-    assert scene_split(tmp_path / "a") == splits
-    again = make_dataset(DatasetOptions(seed=3, train=2, validation=1, test=1, seconds=1.0, workers=2), tmp_path / "b",
-                         progress=False)
-    for scene in manifest["scenes"]:
-        name = scene["folder"]
-        assert (tmp_path / "a" / name / "detections.txt").read_bytes() == (tmp_path / "b" / name / "detections.txt").read_bytes()
-    assert [s["seed"] for s in again["scenes"]] == [s["seed"] for s in manifest["scenes"]]
+    assert scene_split(tmp_path) == splits
+    assert all(scene["timings_s"]["render"] > 0 for scene in manifest["scenes"])
     assert len({scene_seed(3, split, 0) for split in ("train", "val", "test")}) == 3
+
+
+@pytest.mark.slow
+def test_worker_count_does_not_change_the_scenes(tmp_path) -> None:
+    one = make_dataset(OPTIONS, tmp_path / "one", progress=False)
+    two = make_dataset(DatasetOptions(**{**OPTIONS.__dict__, "workers": 2}), tmp_path / "two", progress=False)
+    assert [s["seed"] for s in one["scenes"]] == [s["seed"] for s in two["scenes"]]
+    for scene in one["scenes"]:
+        name = scene["folder"]
+        for file in ("detections.txt", "imu/phone0.csv", "truth.json"):
+            if (tmp_path / "one" / name / file).is_file():
+                assert (tmp_path / "one" / name / file).read_bytes() == (tmp_path / "two" / name / file).read_bytes()

@@ -82,15 +82,16 @@ def random_appearance(rng: np.random.Generator) -> Appearance:
 
 def _ground_texture(rng: np.random.Generator, size_px: int) -> np.ndarray:
     """Paving: tiles with joints, stains and grain, uint8 [size, size, 3]."""
-    base = rng.uniform(80, 170)
-    tint = rng.uniform(0.9, 1.1, 3)
-    texture = np.full((size_px, size_px, 3), base, np.float32) * tint
-    texture *= 1.0 + 0.12 * _blotches(rng, (size_px, size_px), 12.0)[..., None]
-    texture += rng.normal(0.0, 9.0, (size_px, size_px, 1))
-    tile = int(rng.integers(12, 28))
-    texture[::tile, :, :] *= 0.6
-    texture[:, ::tile, :] *= 0.6
-    return np.clip(texture, 0, 255).astype(np.uint8)
+    shade = np.full((size_px, size_px), rng.uniform(80, 170), np.float32)
+    stains = cv2.resize(rng.standard_normal((size_px // 16, size_px // 16), dtype=np.float32), (size_px, size_px),
+                        interpolation=cv2.INTER_CUBIC)
+    shade *= 1.0 + 0.12 * stains / (stains.std() + 1e-6)
+    shade += rng.normal(0.0, 9.0, (size_px, size_px)).astype(np.float32)
+    tile = int(rng.integers(8, 18))
+    shade[::tile, :] *= 0.6
+    shade[:, ::tile] *= 0.6
+    tint = rng.uniform(0.9, 1.1, 3).astype(np.float32)
+    return np.clip(shade[..., None] * tint, 0, 255).astype(np.uint8)
 
 
 def render_background(rng: np.random.Generator, camera: Camera) -> np.ndarray:
@@ -99,7 +100,7 @@ def render_background(rng: np.random.Generator, camera: Camera) -> np.ndarray:
     Returns uint8 BGR [height_px, width_px, 3].
     """
     width, height = camera.width_px, camera.height_px
-    ground_extent_m, texture_px = 80.0, 2048
+    ground_extent_m, texture_px = 60.0, 1024
     texture = _ground_texture(rng, texture_px)
     metres_per_px = ground_extent_m / texture_px
     texture_to_world = np.array(
@@ -133,15 +134,15 @@ def _facades(rng: np.random.Generator, camera: Camera, rays: np.ndarray) -> np.n
     scale = distance_m / forward
     x_m = rays[..., 0] * scale
     z_m = camera.height_m + rays[..., 2] * scale
-    out = np.zeros(rays.shape[:2] + (4,), np.float32)
     edges = np.cumsum(rng.uniform(6.0, 18.0, 40)) - 120.0
-    for left, right in zip(edges[:-1], edges[1:]):
-        top = rng.uniform(8.0, 30.0)
-        colour = rng.uniform(60, 210, 3)
-        inside = (x_m >= left) & (x_m < right) & (z_m >= 0.0) & (z_m <= top) & (rays[..., 1] > 0)
-        shade = np.ones_like(x_m)
-        windows = (np.mod(z_m, 3.0) > 1.0) & (np.mod(x_m - left, 2.5) > 1.0)
-        shade = np.where(windows, rng.uniform(0.45, 0.75), shade)
-        out[inside, 0] = 1.0
-        out[inside, 1:] = colour * shade[inside, None]
+    tops = rng.uniform(8.0, 30.0, len(edges))
+    colours = rng.uniform(60, 210, (len(edges), 3))
+    window_shade = rng.uniform(0.45, 0.75, len(edges))
+    building = np.clip(np.searchsorted(edges, x_m) - 1, 0, len(edges) - 2)
+    inside = (x_m >= edges[0]) & (x_m < edges[-1]) & (z_m >= 0.0) & (z_m <= tops[building]) & (rays[..., 1] > 0)
+    windows = (np.mod(z_m, 3.0) > 1.0) & (np.mod(x_m - edges[building], 2.5) > 1.0)
+    shade = np.where(windows, window_shade[building], 1.0)
+    out = np.zeros(rays.shape[:2] + (4,), np.float32)
+    out[..., 0] = inside
+    out[..., 1:] = np.where(inside[..., None], colours[building] * shade[..., None], 0.0)
     return out

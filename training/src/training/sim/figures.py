@@ -14,12 +14,13 @@ def table_png(header: list[str], rows: list[list[str]], title: str, path: str | 
     """Draw ``rows`` (strings) under ``header`` with ``title`` into the PNG at ``path``."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    width = max(6.0, 1.3 * len(header) + 0.09 * max(len(r[0]) for r in rows + [header]))
-    figure, axes = plt.subplots(figsize=(width, 0.45 * (len(rows) + 2)))
+    characters = sum(max(len(row[column]) for row in rows + [header]) for column in range(len(header)))
+    figure, axes = plt.subplots(figsize=(max(6.0, 0.085 * characters + 0.4 * len(header)), 0.32 * (len(rows) + 3)))
     axes.axis("off")
     table = axes.table(cellText=rows, colLabels=header, loc="center", cellLoc="center")
     table.auto_set_font_size(False)
     table.set_fontsize(9)
+    table.auto_set_column_width(list(range(len(header))))
     table.scale(1.0, 1.3)
     for (row, column), cell in table.get_celld().items():
         if row == 0:

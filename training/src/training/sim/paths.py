@@ -185,9 +185,9 @@ def root_motion(
     still = 1.0 - amplitude
     fidget = np.stack(
         [
-            smooth_noise(rng, count, dt, 0.3, 0.012),
-            smooth_noise(rng, count, dt, 0.25, 0.015),
-            smooth_noise(rng, count, dt, 0.4, 0.003),
+            smooth_noise(rng, count, dt, 0.2, 0.006),
+            smooth_noise(rng, count, dt, 0.2, 0.008),
+            smooth_noise(rng, count, dt, 0.3, 0.0015),
         ],
         axis=-1,
     ) * still[:, None]

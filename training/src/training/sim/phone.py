@@ -117,7 +117,7 @@ def phone_trajectory(
     front_y = np.einsum("tij,j->ti", trunk, [np.cos(tilt), 0.0, np.sin(tilt)])
     front_z = np.einsum("tij,j->ti", trunk, [-np.sin(tilt), 0.0, np.cos(tilt)])
     front_rot = _frame(front_y, front_z) @ _tremor(rng, count, dt, np.radians(0.6), 1.2)
-    front_pos = hand + np.stack([smooth_noise(rng, count, dt, 1.2, 0.0015) for _ in range(3)], axis=-1)
+    front_pos = hand + np.stack([smooth_noise(rng, count, dt, 1.0, 0.0007) for _ in range(3)], axis=-1)
     candidates["front"] = (front_pos, front_rot)
     ear_y = np.einsum("tij,j->ti", head, [0.3, 0.0, 0.95])
     ear_z = head[:, :, 1]

@@ -210,7 +210,8 @@ class FrameRenderer:
         noise_std = float(rng.uniform(2.0, 5.0))
         height, width = background.shape[:2]
         self.noise_bank = [
-            np.clip(rng.normal(128.0, noise_std, (height, width, 3)), 0, 255).astype(np.uint8) for _ in range(8)
+            np.clip(128.0 + noise_std * rng.standard_normal((height, width, 3), dtype=np.float32), 0, 255).astype(np.uint8)
+            for _ in range(6)
         ]
         self.rng = rng
 
