@@ -171,8 +171,11 @@ def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex
             if sender.stats.batches_sent > before:
                 pushed_at[sender.stats.last_sequence_sent] = now
         cpu = time.process_time() - cpu_start
-        sent = sender.stats.batches_sent
-        payload_bytes = sender.stats.payload_bytes_sent
+        close_started = time.monotonic()
+    close_s = time.monotonic() - close_started
+    # Counted after close: it sends the last, partial batch.
+    sent = sender.stats.batches_sent
+    payload_bytes = sender.stats.payload_bytes_sent
     out, _ = subscriber.communicate(timeout=60)
     report = json.loads(out.strip().splitlines()[-1])
     received = {int(k): v for k, v in report["received"].items()}
@@ -191,11 +194,36 @@ def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex
         "tcp_segments_per_s": round(report["segments_to_vehicle"] / data_seconds, 1),
         "latency_ms_p50": round(float(np.percentile(latency_ms, 50)), 3),
         "latency_ms_p99": round(float(np.percentile(latency_ms, 99)), 3),
+        "close_ms": round(1000 * close_s, 1),
     }
 
 
-def pipeline_cpu(recording, batch_samples: int, vehicle) -> dict:
-    """The pure core alone (pipeline, batching, sealing; no Zenoh), one sample per push."""
+def close_after_vehicle_vanished(recording, vehicle, secret_hex: str) -> dict:
+    """Time ``close()`` when the vehicle's process was killed a moment before (link half-dead)."""
+    from phone_sdk.sender import PhoneSender, PhoneSenderOptions
+
+    relay_port = free_port()
+    subscriber = subprocess.Popen(
+        [sys.executable, __file__, "--subscriber", "--relay-port", str(relay_port), "--vehicle-secret", secret_hex, "--timeout", "30"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert subscriber.stdout.readline().strip() == "ready"
+    sender = PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle, connect_endpoints=(f"tcp/127.0.0.1:{relay_port}",)))
+    sender.wait_for_subscriber(5.0)
+    sender.push_core_motion(recording.seconds_since_boot[:200], recording.user_acceleration_g[:200], recording.rotation_rate_radps[:200])
+    subscriber.kill()
+    subscriber.wait()
+    started = time.monotonic()
+    sender.close()
+    return {"close_ms_after_vehicle_killed": round(1000 * (time.monotonic() - started), 1)}
+
+
+def pipeline_cpu(recording, batch_samples: int, vehicle, chunk: int) -> dict:
+    """The pure core alone (pipeline, batching, sealing; no Zenoh), ``chunk`` samples per call.
+
+    PhoneSender buffers single pushes and runs the pipeline once per batch, so chunk = the
+    batch size is what a live phone pays; chunk = 1 shows why it buffers."""
     from phone_sdk.batch import Batcher
     from phone_sdk.consent import BatchSealer, DeviceKey, create_grant
     from phone_sdk.pipeline import ImuPipeline
@@ -205,21 +233,23 @@ def pipeline_cpu(recording, batch_samples: int, vehicle) -> dict:
     batcher, sealer = Batcher(0, grant.fields, batch_samples), BatchSealer(grant)
     received = 1_796_000_000_000_000_000 + np.rint(recording.seconds_since_boot * 1e9).astype(np.int64) + 2_000_000
     start = time.process_time()
-    for i in range(len(recording)):
+    for i in range(0, len(recording), chunk):
+        rows = slice(i, i + chunk)
         for run in pipeline.push_core_motion(
-            recording.seconds_since_boot[i : i + 1], recording.user_acceleration_g[i : i + 1], recording.rotation_rate_radps[i : i + 1], received[i : i + 1]
+            recording.seconds_since_boot[rows], recording.user_acceleration_g[rows], recording.rotation_rate_radps[rows], received[rows]
         ):
             for batch in batcher.push(run):
                 sealer.seal(batch).SerializeToString()
     cpu = time.process_time() - start
     seconds = recording.seconds_since_boot[-1] - recording.seconds_since_boot[0]
-    return {"batch_samples": batch_samples, "data_seconds": round(float(seconds), 1), "cpu_percent_of_core": round(100 * cpu / seconds, 3), "us_per_sample": round(1e6 * cpu / len(recording), 1)}
+    return {"batch_samples": batch_samples, "chunk": chunk, "data_seconds": round(float(seconds), 1), "cpu_percent_of_core": round(100 * cpu / seconds, 3), "us_per_sample": round(1e6 * cpu / len(recording), 1)}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="real-time span streamed per setting (default 20)")
     parser.add_argument("--batch-samples", type=int, nargs="+", default=[10, 20])
+    parser.add_argument("--repeats", type=int, default=3, help="runs per setting (quote the median)")
     parser.add_argument("--subscriber", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--relay-port", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--vehicle-secret", help=argparse.SUPPRESS)
@@ -245,10 +275,14 @@ def main() -> int:
     recording = read_tyrex_ios(TEXTING)
     print(f"machine: {os.cpu_count()} CPUs, {sys.platform}, python {sys.version.split()[0]}; date {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     for batch_samples in args.batch_samples:
-        print(json.dumps({"pure_core": pipeline_cpu(recording, batch_samples, vehicle)}), flush=True)
+        for chunk in (1, batch_samples):
+            print(json.dumps({"pure_core": pipeline_cpu(recording, batch_samples, vehicle, chunk)}), flush=True)
+    for _ in range(args.repeats):
+        print(json.dumps(close_after_vehicle_vanished(recording, vehicle, secret_hex)), flush=True)
     print(json.dumps({"zenoh_two_process_baseline": run_phone(recording, args.seconds, args.batch_samples[0], vehicle, secret_hex, push=False)}), flush=True)
-    for batch_samples in args.batch_samples:
-        print(json.dumps({"zenoh_two_process": run_phone(recording, args.seconds, batch_samples, vehicle, secret_hex)}), flush=True)
+    for _ in range(args.repeats):
+        for batch_samples in args.batch_samples:
+            print(json.dumps({"zenoh_two_process": run_phone(recording, args.seconds, batch_samples, vehicle, secret_hex)}), flush=True)
     return 0
 
 

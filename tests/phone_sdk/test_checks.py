@@ -51,10 +51,19 @@ def test_empty_and_huge_and_ragged_chunks():
         as_chunk(np.zeros(3), [["a", "b", "c"]] * 3, np.zeros((3, 3)))
 
 
+def test_units_are_judged_every_few_samples_and_a_refused_chunk_leaves_no_trace():
+    checker = SampleChecker()
+    for _ in range(300):
+        checker.check_core_motion_units(np.full((1, 3), 0.05), None)  # one at a time: no error
+    with pytest.raises(LikelyUnitsError):
+        checker.check_core_motion_units(np.full((400, 3), 9.81), None)
+    checker.check_core_motion_units(np.full((40, 3), 0.05), None)  # fixed units: accepted again
+
+
 def test_m_per_s2_passed_as_g_is_a_typed_error():
     checker = SampleChecker()
     checker.check_core_motion_units(np.full((100, 3), 0.05), np.tile([0.0, 0.0, -1.0], (100, 1)))
     with pytest.raises(LikelyUnitsError, match="gravity"):
-        checker.check_core_motion_units(np.zeros((5, 3)), np.tile([0.0, 0.0, -9.81], (5, 1)))
+        checker.check_core_motion_units(np.zeros((20, 3)), np.tile([0.0, 0.0, -9.81], (20, 1)))
     with pytest.raises(LikelyUnitsError, match="m/s"):
         SampleChecker().check_core_motion_units(np.tile([0.0, 0.0, 9.81], (50, 3 // 3)), None)

@@ -107,35 +107,43 @@ class SampleChecker:
         self._last_since_boot_ns: int | None = None
         self._recent_magnitude_g: deque[float] = deque(maxlen=UNITS_WINDOW_SAMPLES)
         self._unchecked_g: list[float] = []
+        self._unchecked_gravity_g: list[float] = []
 
     def _count(self, reason: str, count: int) -> None:
         if count:
             self.rejections[reason] += count
 
     def check_core_motion_units(self, user_acceleration_g: np.ndarray, gravity_g: np.ndarray | None) -> None:
-        """Raise :class:`LikelyUnitsError` when g-valued inputs look like m/s²."""
-        if gravity_g is not None:
-            gravity = np.linalg.norm(np.asarray(gravity_g, dtype=np.float64).reshape(-1, 3), axis=1)
-            gravity = gravity[np.isfinite(gravity)]
-            if len(gravity) and np.median(gravity) > 2.0:
-                raise LikelyUnitsError(
-                    f"gravity has magnitude {np.median(gravity):.2f}: Core Motion gravity is in g (≈1), not m/s²"
-                )
+        """Raise :class:`LikelyUnitsError` when g-valued inputs look like m/s².
+
+        Judged once at least UNITS_CHECK_SAMPLES new samples have come in, over the last
+        UNITS_WINDOW_SAMPLES: a live phone pushing one sample at a time pays for it a few times
+        a second only.
+        """
         magnitude = np.linalg.norm(np.asarray(user_acceleration_g, dtype=np.float64).reshape(-1, 3), axis=1)
         self._unchecked_g.extend(magnitude[np.isfinite(magnitude)].tolist())
-        # The median is judged once at least UNITS_CHECK_SAMPLES new samples have come in: a
-        # live phone pushing one sample at a time pays for it a few times a second only.
-        if len(self._unchecked_g) < UNITS_CHECK_SAMPLES:
+        if gravity_g is not None:
+            gravity = np.linalg.norm(np.asarray(gravity_g, dtype=np.float64).reshape(-1, 3), axis=1)
+            self._unchecked_gravity_g.extend(gravity[np.isfinite(gravity)].tolist())
+        if len(self._unchecked_g) < UNITS_CHECK_SAMPLES and len(self._unchecked_gravity_g) < UNITS_CHECK_SAMPLES:
             return
-        recent = np.array([*self._recent_magnitude_g, *self._unchecked_g][-UNITS_WINDOW_SAMPLES:])
-        self._unchecked_g = []
+        gravity, self._unchecked_gravity_g = self._unchecked_gravity_g, []
+        if gravity and float(np.median(gravity)) > 2.0:
+            self._unchecked_g = []
+            raise LikelyUnitsError(
+                f"gravity has magnitude {np.median(gravity):.2f}: Core Motion gravity is in g (≈1), not m/s²"
+            )
+        fresh, self._unchecked_g = self._unchecked_g, []
+        recent = np.array([*self._recent_magnitude_g, *fresh][-UNITS_WINDOW_SAMPLES:])
+        if len(recent) == 0:
+            return
         median = float(np.median(recent))
         if median > UNITS_MEDIAN_LIMIT_G:
             raise LikelyUnitsError(
                 f"user acceleration has a median magnitude of {median:.1f} g over the last "
                 f"{len(recent)} samples: that is m/s² (or gravity included) passed as g"
             )
-        self._recent_magnitude_g.extend(recent.tolist())
+        self._recent_magnitude_g.extend(fresh)
 
     def accept(self, chunk: RawChunk) -> RawChunk:
         """The samples of ``chunk`` that pass every check, in order; the others are counted."""

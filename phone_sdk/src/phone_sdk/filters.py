@@ -56,8 +56,8 @@ class LowPassFilter:
     def __init__(self, cutoff_hz: float = DEFAULT_CUTOFF_HZ, period_ns: int = SAMPLE_PERIOD_NS) -> None:
         self.cutoff_hz = float(cutoff_hz)
         self.coefficients = Biquad.butterworth_low_pass(self.cutoff_hz, 1e9 / period_ns)
-        self._state: np.ndarray | None = None  # [2, 6], transposed direct form II
-        self._held = np.zeros(6)
+        self._state: tuple[list[float], list[float]] | None = None  # transposed direct form II, 6 channels
+        self._held = [0.0] * 6
 
     def reset(self) -> None:
         """Forget the past (the next measured point restarts the filter)."""
@@ -66,23 +66,30 @@ class LowPassFilter:
     def process(self, series: UniformImuSeries) -> UniformImuSeries:
         """Filter one chunk of a series; state carries over to the next call."""
         x = np.concatenate([series.acceleration_mps2, series.rotation_rate_radps], axis=1)
-        y = np.empty_like(x)
         c = self.coefficients
+        b0, b1, b2, a1, a2 = c.b0, c.b1, c.b2, c.a1, c.a2
+        # Plain floats: at 6 channels and tens of samples per call, numpy's per-call overhead
+        # would cost ten times the arithmetic.
         state = self._state
         held = self._held
-        for i in range(len(x)):
-            if series.gap[i]:
+        rows = []
+        for sample, is_gap in zip(x.tolist(), series.gap.tolist()):
+            if is_gap:
                 state = None
-                y[i] = held
+                rows.append(held)
                 continue
-            sample = x[i]
             if state is None:
                 # Steady state for a constant input equal to this sample (unity DC gain).
-                state = np.stack([sample * (1.0 - c.b0), sample * (c.b2 - c.a2)])
-            out = c.b0 * sample + state[0]
-            state = np.stack([c.b1 * sample - c.a1 * out + state[1], c.b2 * sample - c.a2 * out])
-            y[i] = out
+                state = ([v * (1.0 - b0) for v in sample], [v * (b2 - a2) for v in sample])
+            s0, s1 = state
+            out = [b0 * v + z0 for v, z0 in zip(sample, s0)]
+            state = (
+                [b1 * v - a1 * y + z1 for v, y, z1 in zip(sample, out, s1)],
+                [b2 * v - a2 * y for v, y in zip(sample, out)],
+            )
+            rows.append(out)
             held = out
         self._state = state
         self._held = held
+        y = np.array(rows, dtype=np.float64).reshape(-1, 6)
         return UniformImuSeries(series.start_utc_ns, series.period_ns, y[:, :3], y[:, 3:], series.gap, series.clock_uncertainty_ns)
