@@ -31,6 +31,7 @@ import numpy as np  # noqa: E402
 
 from vehicle_sdk.perception.detectors import create_detector  # noqa: E402
 from vehicle_sdk.perception.detectors.recorded import RecordedDetector  # noqa: E402
+from vehicle_sdk.perception.draw import draw_front_end  # noqa: E402
 from vehicle_sdk.perception.pipeline import STAGES, FrontEnd, FrontEndOptions  # noqa: E402
 from vehicle_sdk.perception.recording import Recording  # noqa: E402
 from vehicle_sdk.perception.shoulders import create_shoulder_estimator  # noqa: E402
@@ -72,6 +73,7 @@ def main() -> int:
     parser.add_argument("recordings", type=Path, nargs="+", help="simulated recording folders")
     parser.add_argument("--rates", nargs="+", default=["1:1", "2:2", "3:3", "3:6"],
                         help="DETECT_EVERY:POSE_EVERY pairs for the whole-front-end runs")
+    parser.add_argument("--figure", type=Path, help="PNG of the busiest frame of the last scene (stage run)")
     args = parser.parse_args()
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     cv2.setNumThreads(1)
@@ -93,6 +95,9 @@ def main() -> int:
                 if frame.index >= WARM_UP_FRAMES:
                     for stage, ms in result.stage_ms.items():
                         stage_ms[stage].append(ms)
+        if args.figure and folder == args.recordings[-1]:
+            busiest = max(results[WARM_UP_FRAMES:], key=lambda r: len(r.tracks))
+            cv2.imwrite(str(args.figure), draw_front_end(busiest))
         spans = lifetimes(results)
         survival = window_survival(results, 150)
         detect_ms = []
