@@ -120,3 +120,11 @@ def test_empty_series_and_bad_fields():
         encode_batch(_series(0, 0), 0)
     with pytest.raises(ValueError):
         encode_batch(_series(3, 0), 0, frozenset({99}))
+
+
+def test_batcher_stops_at_not_after():
+    batcher = Batcher(0, batch_samples=10, not_after_utc_ns=125 * SAMPLE_PERIOD_NS)
+    batches = batcher.push(_series(40, 100)) + batcher.flush()
+    assert [b.sequence for b in batches] == [100, 110, 120]
+    assert batches[-1].sample_count == 6  # 120..125 inclusive
+    assert batcher.expired_samples == 14

@@ -180,3 +180,29 @@ def test_callbacks_run_while_the_app_pushes(link):
         probes += len(list(session.get(clock_key(RIDE, sender.grant.vehicle.vehicle_id), payload=clock_pb2.ClockProbe(probe_id=1).SerializeToString(), timeout=1.0)))
     pusher.join()
     assert probes >= 1 and sender.stats.clock_replies == probes
+
+
+def test_android_samples_are_sent_too(link):
+    sender, _, _ = link
+    elapsed_ns = 5_000_000_000 + np.arange(300, dtype=np.int64) * 5_000_000  # 200 Hz, as the Nexus 5
+    linear = 0.3 * np.sin(np.arange(300) / 20.0)[:, None] * np.ones((1, 3))
+    received = time.time_ns() + (elapsed_ns - elapsed_ns[0]) + 1_000_000
+    for start in range(0, 300, 7):
+        sender.push_android(elapsed_ns[start : start + 7], linear[start : start + 7], np.zeros((len(linear[start : start + 7]), 3)), received[start : start + 7])
+    sender.flush()
+    assert sender.stats.batches_sent >= 6  # 1.5 s of input = 7 batches of 200 ms, the last still filling
+
+
+def test_nothing_is_sent_past_the_grant_expiry(vehicle):
+    now = time.time_ns()
+    with PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text, validity_minutes=1, now_utc_ns=lambda: now)) as sender:
+        times, user_g, rotation = _walk(3.0)
+        # Receipt times 59 s after the grant began: only the first second fits in its minute.
+        received = (now + 59e9 + (times - times[0]) * 1e9).astype(np.int64)
+        sender.push_core_motion(times, user_g, rotation, received)
+        sender.flush()
+        sender.close()
+        assert sender.stats.batches_sent in (5, 6)
+        assert 180 <= sender.rejections["after_grant_expiry"] <= 210  # the last ~2 s of grid samples
+        last = decode_batch(open_sealed_batch(sender.history()[-1], sender.grant.batch_key, RIDE))
+        assert last.utc_ns()[-1] <= sender.grant.not_after_utc_ns < last.utc_ns()[-1] + 10_000_000

@@ -113,3 +113,22 @@ def test_a_vehicle_that_drops_off_and_comes_back_gets_the_history_and_the_phone_
     assert _contiguous(union, seen["samples"])
     assert seen["history"] and seen["live"]
     assert [b["sequence"] for b in seen["history"]] == sorted(b["sequence"] for b in seen["history"])
+
+
+def test_a_phone_that_connects_reconnects_when_the_vehicle_comes_back(tmp_path, vehicle):
+    recording = _recording(tmp_path / "rider.csv", seconds=7.0)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    first = _subscriber(vehicle, tmp_path / "first.json", "--listen", endpoint, "--stop-after-batches", "4")
+    phone = _phone(vehicle, recording, "--connect", endpoint, "--speed", "1", "--wait-for-vehicle", "10", "--linger", "3")
+    assert first.wait(timeout=30) == 3  # the vehicle's process dies: the phone's link is gone
+    second = _subscriber(vehicle, tmp_path / "second.json", "--listen", endpoint)  # back on the same endpoint
+    phone_out, _ = phone.communicate(timeout=60)
+    assert phone.returncode == 0
+    assert second.wait(timeout=60) == 0
+    done = json.loads(phone_out.strip().splitlines()[-1])
+    seen = json.loads((tmp_path / "second.json").read_text())
+    by_sequence = {batch["sequence"]: batch for batch in seen["history"] + seen["live"]}
+    assert seen["live"], "the phone reconnected and kept streaming"
+    assert len(by_sequence) == done["batches_sent"]
+    assert _contiguous([by_sequence[s] for s in sorted(by_sequence)], seen["samples"])

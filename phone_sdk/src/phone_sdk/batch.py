@@ -208,13 +208,22 @@ class Batcher:
 
     Batch boundaries fall where ``sequence % batch_samples == 0``, so batches from the same grant
     line up even across app restarts. A batch is emitted when it is full, or early when the grid
-    jumps (its run ended). Samples before the grant's not-before instant are never batched.
+    jumps (its run ended). Samples before the grant's not-before instant or after its not-after
+    instant are never batched (those after are counted in ``expired_samples``).
     """
 
-    def __init__(self, not_before_utc_ns: int, fields: frozenset[int] = ALL_FIELDS, batch_samples: int = BATCH_SAMPLES) -> None:
+    def __init__(
+        self,
+        not_before_utc_ns: int,
+        fields: frozenset[int] = ALL_FIELDS,
+        batch_samples: int = BATCH_SAMPLES,
+        not_after_utc_ns: int | None = None,
+    ) -> None:
         if batch_samples < 1:
             raise ValueError("batch_samples must be at least 1")
         self.not_before_utc_ns = not_before_utc_ns
+        self.not_after_utc_ns = not_after_utc_ns
+        self.expired_samples = 0
         self.fields = frozenset(fields)
         self.batch_samples = batch_samples
         self.saturated_counts = 0
@@ -228,6 +237,12 @@ class Batcher:
             return []
         if series.start_utc_ns < first_allowed:
             series = series[(first_allowed - series.start_utc_ns) // series.period_ns :]
+        if self.not_after_utc_ns is not None and series.utc_ns()[-1] > self.not_after_utc_ns:
+            allowed = max(0, (self.not_after_utc_ns - series.start_utc_ns) // series.period_ns + 1)
+            self.expired_samples += len(series) - allowed
+            series = series[:allowed]
+            if len(series) == 0:
+                return []
         out: list[imu_pb2.ImuBatch] = []
         if self._pending and self._pending[-1].end_utc_ns != series.start_utc_ns:
             out += self.flush()

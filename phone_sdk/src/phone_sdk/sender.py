@@ -168,7 +168,9 @@ class PhoneSender:
         self.stats = SenderStats()
         self.pipeline = ImuPipeline(PipelineOptions(cutoff_hz=options.cutoff_hz, boot_utc_ns=options.boot_utc_ns))
         self.motion = MotionMonitor(options.on_motion)
-        self._batcher = Batcher(self.grant.not_before_utc_ns, self.grant.fields, options.batch_samples)
+        self._batcher = Batcher(
+            self.grant.not_before_utc_ns, self.grant.fields, options.batch_samples, self.grant.not_after_utc_ns
+        )
         self._sealer = BatchSealer(self.grant)
         self._history: deque[tuple[int, int, bytes]] = deque()  # (sequence, first sample utc, sealed bytes)
         self._consent_message = self.grant.consent_message()
@@ -228,8 +230,12 @@ class PhoneSender:
 
     @property
     def rejections(self) -> Counter:
-        """Everything rejected so far, by reason: input samples and messages from the network."""
-        return self.pipeline.rejections + self.stats.rejections
+        """Everything rejected so far, by reason: input samples and messages from the network.
+
+        ``after_grant_expiry`` counts grid samples not sent because the grant had expired.
+        """
+        expired = Counter({"after_grant_expiry": self._batcher.expired_samples})
+        return self.pipeline.rejections + self.stats.rejections + expired
 
     # -- the app's side -----------------------------------------------------------------------
     def push_core_motion(
@@ -358,9 +364,6 @@ class PhoneSender:
     def _publish(self, batches) -> int:
         sent = 0
         for batch in batches:
-            if batch.first_sample_utc_ns > self.grant.not_after_utc_ns:
-                self.stats.rejections["after_grant_expiry"] += 1
-                continue
             payload = self._sealer.seal(batch).SerializeToString()
             self._imu_publisher.put(payload)
             self.stats.batches_sent += 1
@@ -392,9 +395,13 @@ class PhoneSender:
         except zenoh.ZError as error:
             LOGGER.debug("grant reply failed: %s", error)
 
-    def _on_history_query(self, query: zenoh.Query) -> None:
+    def history(self) -> list[bytes]:
+        """The SealedBatch bytes the history queryable serves now, oldest first."""
         with self._lock:
-            batches = [payload for _, _, payload in self._history]
+            return [payload for _, _, payload in self._history]
+
+    def _on_history_query(self, query: zenoh.Query) -> None:
+        batches = self.history()
         try:
             for payload in batches:
                 query.reply(self.imu_key, payload)
