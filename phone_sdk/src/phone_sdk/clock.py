@@ -8,7 +8,7 @@ offsets, never their mean (jitter and stalls that release bursts only ever add d
 The offsets are gathered into buckets (1 s of since-boot time by default); each closed bucket
 contributes its minimum. With enough buckets, a robust least-squares line through the recent
 minima follows the drift between the phone's sensor clock and its wall clock; before that, the
-lowest minimum is used. The spread of the minima about that line is the exposed uncertainty.
+lowest of the last five minima is used. The spread of the minima about that line is the exposed uncertainty.
 What no receiver can observe is the constant part of the delivery delay (the fastest delivery
 is still a little late): the estimate is late by that amount, typically well under 1 ms.
 """
@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 _MAD_TO_SIGMA = 1.4826
+RECENT_MINIMA = 5
 
 
 @dataclass(frozen=True)
@@ -217,7 +218,9 @@ class BootClockEstimator:
         offsets = np.array([o for _, o in self._minima], dtype=np.float64)
         reference = int(times[-1])
         if len(times) < self.options.min_buckets_for_drift or times[-1] - times[0] < self.options.min_drift_span_ns:
-            self._line = _Line(reference, float(offsets.min()), 0.0)
+            # The lowest of the last few minima: low enough to skip a stalled bucket, recent
+            # enough to follow drift before a slope can be fitted.
+            self._line = _Line(reference, float(offsets[-RECENT_MINIMA:].min()), 0.0)
             self._residual_sigma_ns = float(_MAD_TO_SIGMA * np.median(np.abs(offsets - np.median(offsets))))
             return
         x = (times - reference).astype(np.float64)
