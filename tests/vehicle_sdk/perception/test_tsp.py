@@ -81,3 +81,18 @@ def test_with_dis_flow_identities_also_survive_on_a_moving_block() -> None:
     first_ids = set(outputs[1].superpixel_id.tolist())
     assert len(first_ids & set(outputs[-1].superpixel_id.tolist())) >= 0.75 * len(first_ids)
     assert 1.5 < np.median(np.concatenate([o.flow_px[:, 0] for o in outputs[1:]])) < 3.5
+
+
+def test_superpixels_squeezed_out_of_a_shrinking_box_die_and_are_reidentified_when_it_grows_back() -> None:
+    frames, _ = moving_block_frames(1, velocity_px=(0, 0))
+    widths = [60] * 3 + [50, 40, 30, 30, 30, 30, 40, 50] + [60] * 4
+    tsp = TemporalSuperpixels(TspOptions(split_area_fraction=1.25))
+    seen = []
+    for index, width in enumerate(widths):
+        box = np.float32([[200, 120, 200 + width, 270]])
+        still = np.zeros((389, 691, 2), np.float32) if index else None
+        seen.append(set(np.unique(tsp.update(index, frames[0], Detections(box, [1], [1]), still).labels[1]).tolist()))
+    died = seen[0] - seen[7]
+    assert len(died) >= 4
+    assert len(died & seen[-1]) >= 2  # came back under their old identities
+    assert len(seen[-1]) >= 16

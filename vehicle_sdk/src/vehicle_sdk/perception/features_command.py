@@ -110,14 +110,18 @@ def run(args: argparse.Namespace) -> int:
         total = min(total, args.max_frames)
     timings: dict[str, list[float]] = {stage: [] for stage in STAGES}
     people: list[int] = []
-    with source, front_end:
-        for frame in tqdm(source, total=total or None, unit="frame", desc="features", disable=args.quiet):
-            if args.max_frames is not None and frame.index >= args.max_frames:
-                break
-            result = front_end.process(frame)
-            people.append(len(result.tracks))
-            for stage, ms in result.stage_ms.items():
-                timings[stage].append(ms)
+    try:
+        with source, front_end:
+            for frame in tqdm(source, total=total or None, unit="frame", desc="features", disable=args.quiet):
+                if args.max_frames is not None and frame.index >= args.max_frames:
+                    break
+                result = front_end.process(frame)
+                people.append(len(result.tracks))
+                for stage, ms in result.stage_ms.items():
+                    timings[stage].append(ms)
+    except KeyboardInterrupt:
+        print("features: interrupted, nothing written", file=sys.stderr)
+        return 130
     log = front_end.log()
     options = FeatureOptions(window_frames=args.window, stride_frames=args.stride, max_gap_frames=args.max_gap)
     meta = {

@@ -266,11 +266,11 @@ class TemporalSuperpixels:
         options = self.options
         pixels = np.bincount(state.labels[state.labels >= 0], minlength=len(state.identity))
         # Deaths: every slot that lost all or most of its pixels; its pixels go to neighbours.
+        width, height = options.crop_px
         for slot in np.flatnonzero(pixels < options.min_area_fraction * self._area):
-            if pixels[slot] == 0 and state.identity[slot] < 0:
-                continue
-            if state.identity[slot] >= 0:
-                state.graveyard.append(_Dead(state.identity[slot], state.centroid_xy[slot].copy(), state.centroid_lab[slot].copy(), state.frame))
+            # Remembered where it left the grid: one that slid out of the box comes back at the edge.
+            last_xy = np.clip(state.centroid_xy[slot], 0, [width - 1, height - 1]).astype(np.float32)
+            state.graveyard.append(_Dead(state.identity[slot], last_xy, state.centroid_lab[slot].copy(), state.frame))
             state.identity[slot] = -1
             state.labels[state.labels == slot] = -1
         tsp_kernels.fill_holes(state.labels)
@@ -293,7 +293,7 @@ class TemporalSuperpixels:
     def _reidentify(self, state: _TrackState, xy: np.ndarray, lab: np.ndarray) -> int:
         best, best_distance = None, np.inf
         for dead in state.graveyard:
-            if np.linalg.norm(dead.xy - xy) > self._spacing:
+            if np.linalg.norm(dead.xy - xy) > 1.5 * self._spacing:
                 continue
             distance = float(np.linalg.norm(dead.lab - lab))
             if distance < self.options.reid_colour and distance < best_distance:
