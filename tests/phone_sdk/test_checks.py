@@ -66,4 +66,4 @@ def test_m_per_s2_passed_as_g_is_a_typed_error():
     with pytest.raises(LikelyUnitsError, match="gravity"):
         checker.check_core_motion_units(np.zeros((20, 3)), np.tile([0.0, 0.0, -9.81], (20, 1)))
     with pytest.raises(LikelyUnitsError, match="m/s"):
-        SampleChecker().check_core_motion_units(np.tile([0.0, 0.0, 9.81], (50, 3 // 3)), None)
+        SampleChecker().check_core_motion_units(np.tile([0.0, 0.0, 9.81], (50, 1)), None)

@@ -55,7 +55,7 @@ def test_only_the_granted_vehicle_opens_the_batch_key_and_the_batches(vehicle):
     with pytest.raises(ConsentError):
         open_batch_key(inner, X25519PrivateKey.generate())
     sealed = BatchSealer(grant).seal(imu_pb2.ImuBatch(sequence=7, sample_count=1))
-    assert open_batch_key is not None and len(sealed.nonce) == 12
+    assert len(sealed.nonce) == 12
     assert open_sealed_batch(sealed.SerializeToString(), key, RIDE).sequence == 7
     with pytest.raises(ConsentError):
         open_sealed_batch(sealed, bytes(32), RIDE)

@@ -206,3 +206,13 @@ def test_nothing_is_sent_past_the_grant_expiry(vehicle):
         assert 180 <= sender.rejections["after_grant_expiry"] <= 210  # the last ~2 s of grid samples
         last = decode_batch(open_sealed_batch(sender.history()[-1], sender.grant.batch_key, RIDE))
         assert last.utc_ns()[-1] <= sender.grant.not_after_utc_ns < last.utc_ns()[-1] + 10_000_000
+
+
+def test_a_failing_app_callback_does_not_stop_the_stream(vehicle):
+    def broken(status):
+        raise RuntimeError("app bug")
+
+    with PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text, on_motion=broken)) as sender:
+        times, user_g, rotation = _walk(8.0)
+        _push_live(sender, times, user_g, rotation, _receipts(times))
+        assert sender.motion.status is not None and sender.stats.batches_sent >= 35

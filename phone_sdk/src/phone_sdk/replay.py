@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -46,6 +47,10 @@ def _since_boot_s(recording: CoreMotionRecording | AndroidRecording) -> np.ndarr
     if isinstance(recording, AndroidRecording):
         return recording.elapsed_realtime_ns / 1e9
     return recording.seconds_since_boot
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def _on_grid(shift_ns: int) -> int:
@@ -114,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ConsentError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    # SIGTERM closes the sender cleanly, as Ctrl-C does (liveliness token withdrawn, session closed).
+    signal.signal(signal.SIGTERM, _interrupt)
     with PhoneSender(options) as sender:
         print(json.dumps({"event": "grant", "ride_id": args.ride, "grant_id": sender.grant.grant_id.hex(), "imu_key": sender.imu_key}), flush=True)
         if args.wait_for_vehicle > 0 and not sender.wait_for_subscriber(args.wait_for_vehicle):

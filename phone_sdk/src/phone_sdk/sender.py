@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import zenoh
+from google.protobuf.message import DecodeError
 
 from phone_sdk.batch import BATCH_SAMPLES, Batcher
 from phone_sdk.checks import MAX_CHUNK_SAMPLES, ChunkError
@@ -355,10 +356,12 @@ class PhoneSender:
     def _send_runs(self, runs: list[UniformImuSeries]) -> int:
         sent = 0
         for run in runs:
-            self.motion.push(run)
-            if self._revoked:
-                continue
-            sent += self._publish(self._batcher.push(run))
+            if not self._revoked:
+                sent += self._publish(self._batcher.push(run))
+            try:
+                self.motion.push(run)
+            except Exception:  # noqa: BLE001 - an app callback's failure must not stop the stream
+                LOGGER.exception("on_motion callback raised")
         return sent
 
     def _publish(self, batches) -> int:
@@ -417,7 +420,7 @@ class PhoneSender:
             return
         try:
             probe = clock_pb2.ClockProbe.FromString(payload.to_bytes())
-        except Exception:  # noqa: BLE001 - any undecodable probe is counted, never raised into Zenoh
+        except DecodeError:
             self.stats.rejections["clock_probe_malformed"] += 1
             return
         reply = clock_pb2.ClockReply(
