@@ -24,6 +24,19 @@ import time
 from pathlib import Path
 
 import numpy as np
+import zenoh
+from cryptography.hazmat.primitives import serialization
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
+
+from phone_sdk.batch import Batcher, decode_batch
+from phone_sdk.consent import BatchSealer, DeviceKey, create_grant, open_batch_key, open_sealed_batch
+from phone_sdk.pipeline import ImuPipeline
+from phone_sdk.recording import read_tyrex_ios
+from phone_sdk.sender import PhoneSender, PhoneSenderOptions
+from rendezvous.v1 import common_pb2, consent_pb2
+from shared_proto.identity import vehicle_key_to_text
+from shared_proto.keys import ride_wildcard
 
 REPO = Path(__file__).resolve().parents[1]
 TEXTING = REPO / ".." / "shared" / "data" / "real_imu" / "tyrex" / "ios" / "Guillaume_iPhone5_NoDist_Texting"
@@ -78,14 +91,7 @@ class CountingRelay:
 
 
 def run_subscriber(args: argparse.Namespace) -> int:
-    import zenoh
-    from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
-
-    from phone_sdk.batch import decode_batch
-    from phone_sdk.consent import open_batch_key, open_sealed_batch
-    from rendezvous.v1 import consent_pb2
-    from shared_proto.keys import ride_wildcard
-
+    """The vehicle side: relay in front of a Zenoh peer that opens and decodes every batch; prints its counts."""
     zenoh_port = free_port()
     relay = CountingRelay(args.relay_port, zenoh_port)
     config = zenoh.Config()
@@ -133,8 +139,6 @@ def run_subscriber(args: argparse.Namespace) -> int:
 def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex: str, push: bool = True) -> dict:
     """Stream ``seconds`` of the recording in real time; with ``push=False`` the same loop and
     session run but no sample is pushed (the baseline to subtract: the app's own loop, Zenoh idle)."""
-    from phone_sdk.sender import PhoneSender, PhoneSenderOptions
-
     relay_port = free_port()
     subscriber = subprocess.Popen(
         [sys.executable, __file__, "--subscriber", "--relay-port", str(relay_port), "--vehicle-secret", secret_hex, "--timeout", str(seconds + 30)],
@@ -200,7 +204,6 @@ def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex
 
 def close_after_vehicle_vanished(recording, vehicle, secret_hex: str) -> dict:
     """Time ``close()`` when the vehicle's process was killed a moment before (link half-dead)."""
-    from phone_sdk.sender import PhoneSender, PhoneSenderOptions
 
     relay_port = free_port()
     subscriber = subprocess.Popen(
@@ -224,10 +227,6 @@ def pipeline_cpu(recording, batch_samples: int, vehicle, chunk: int) -> dict:
 
     PhoneSender buffers single pushes and runs the pipeline once per batch, so chunk = the
     batch size is what a live phone pays; chunk = 1 shows why it buffers."""
-    from phone_sdk.batch import Batcher
-    from phone_sdk.consent import BatchSealer, DeviceKey, create_grant
-    from phone_sdk.pipeline import ImuPipeline
-
     pipeline = ImuPipeline()
     grant = create_grant(DeviceKey.generate(), RIDE, vehicle, now_utc_ns=0)
     batcher, sealer = Batcher(0, grant.fields, batch_samples), BatchSealer(grant)
@@ -258,13 +257,7 @@ def main() -> int:
     if args.subscriber:
         return run_subscriber(args)
 
-    from cryptography.hazmat.primitives import serialization
-    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
-    from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
-    from phone_sdk.recording import read_tyrex_ios
-    from rendezvous.v1 import common_pb2
-    from shared_proto.identity import vehicle_key_to_text
 
     secret = X25519PrivateKey.generate()
     raw = lambda key: key.public_key().public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)  # noqa: E731

@@ -1,6 +1,7 @@
 import time
 
 import pytest
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
 from phone_sdk.consent import (
@@ -33,8 +34,6 @@ def test_grant_is_signed_and_holds_what_was_chosen(vehicle):
     grant = create_grant(device, RIDE, vehicle.text, fields=["acceleration"], validity_minutes=5, now_utc_ns=10**18)
     message = consent_pb2.ConsentMessage.FromString(grant.consent_message())
     inner = consent_pb2.ConsentGrant.FromString(message.grant.grant)
-    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
-
     Ed25519PublicKey.from_public_bytes(device.public_bytes).verify(
         message.grant.signature, contract.signing_input(contract.GRANT_CONTEXT, message.grant.grant)
     )

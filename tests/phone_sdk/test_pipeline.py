@@ -3,11 +3,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from phone_sdk.batch import ACCELERATION_SCALE_MPS2, Batcher, decode_batch
 from phone_sdk.checks import ClockError, LikelyUnitsError
+from phone_sdk.consent import BatchSealer, DeviceKey, create_grant, open_batch_key, open_sealed_batch
 from phone_sdk.grid import SAMPLE_PERIOD_NS, concatenate
 from phone_sdk.pipeline import ImuPipeline, PipelineOptions, join_runs, process_csv, process_recording
-from phone_sdk.recording import read_tyrex_ios, real_recordings, write_recording_csv
+from phone_sdk.recording import read_recording_csv, read_tyrex_ios, real_recordings, write_recording_csv
 from phone_sdk.samples import STANDARD_GRAVITY_MPS2
+from rendezvous.v1 import consent_pb2
 
 from .conftest import SWINGING, TEXTING
 
@@ -44,8 +47,6 @@ def test_live_pushes_in_any_chunking_equal_the_offline_result(tmp_path_factory, 
     path = tmp_path_factory.mktemp("rec") / "phone.csv"
     _synthetic_csv(path, seconds=6.0, seed=3)
     offline = process_csv(path)
-    from phone_sdk.recording import read_recording_csv
-
     recording = read_recording_csv(path)
     live = ImuPipeline()
     runs = []
@@ -62,8 +63,6 @@ def test_live_pushes_in_any_chunking_equal_the_offline_result(tmp_path_factory, 
 
 def test_bad_samples_inside_a_chunk_cost_nothing_around_them(tmp_path):
     _synthetic_csv(tmp_path / "phone.csv", seconds=3.0)
-    from phone_sdk.recording import read_recording_csv
-
     recording = read_recording_csv(tmp_path / "phone.csv")
     user = recording.user_acceleration_g.copy()
     user[100] = np.nan
@@ -87,7 +86,7 @@ def test_unit_and_clock_mistakes_are_typed_errors():
 
 
 @pytest.mark.parametrize("name", ["Guillaume_iPhone5_NoDist_AR", "Guillaume_iPhone5_NoDist_Swinging", "Guillaume_iPhone5_NoDist_Texting", "Guillaume_Nexus5_NoDist_Texting"])
-def test_every_real_recording_goes_through_the_whole_pipeline(real_imu_dir, name):
+def test_every_real_recording_goes_through_the_whole_pipeline(real_imu_dir, name, vehicle):
     recording = real_recordings(real_imu_dir)[name]
     series = process_recording(recording, boot_utc_ns=BOOT_UTC if "iPhone" in name else None)
     duration_s = len(series) / 100
@@ -96,6 +95,15 @@ def test_every_real_recording_goes_through_the_whole_pipeline(real_imu_dir, name
     assert np.isfinite(series.acceleration_mps2).all() and np.isfinite(series.rotation_rate_radps).all()
     spread = np.linalg.norm(series.acceleration_mps2, axis=1).std()
     assert 0.05 < spread < 10  # hand-held motion: well above the 0.02 m/s² "insufficient" line
+    # On through batching, sealing, opening and decoding: the vehicle gets the series back.
+    grant = create_grant(DeviceKey.generate(), "ride-real", vehicle.text, now_utc_ns=series.start_utc_ns)
+    batcher, sealer = Batcher(grant.not_before_utc_ns, grant.fields), BatchSealer(grant)
+    batch_key = open_batch_key(consent_pb2.ConsentGrant.FromString(grant.signed_grant.grant), vehicle.encryption_private)
+    sealed = [sealer.seal(batch).SerializeToString() for batch in batcher.push(series) + batcher.flush()]
+    decoded = [decode_batch(open_sealed_batch(payload, batch_key, "ride-real")) for payload in sealed]
+    assert sum(len(batch) for batch in decoded) == len(series)
+    received = np.concatenate([batch.acceleration_mps2 for batch in decoded])
+    assert np.abs(received - series.acceleration_mps2).max() <= ACCELERATION_SCALE_MPS2 / 2 + 1e-9
 
 
 def test_sign_convention_pinned_by_the_texting_recording(real_imu_dir):

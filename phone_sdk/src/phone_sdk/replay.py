@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from phone_sdk.checks import ImuInputError
 from phone_sdk.consent import FIELD_NAMES, ConsentError, InvalidVehicleKeyError
@@ -146,8 +147,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _stream(sender: PhoneSender, recording, since_boot_s: np.ndarray, args, has_receipts: bool) -> None:
-    from tqdm import tqdm
-
     started = time.monotonic()
     shift_ns = _on_grid(time.time_ns() - int(recording.received_utc_ns[0])) if has_receipts else 0
     progress = tqdm(total=len(recording), unit="sample", disable=args.no_progress, file=sys.stderr)
