@@ -101,6 +101,7 @@ def test_batcher_aligns_batches_on_sequence_multiples_and_skips_before_not_befor
     batches += batcher.flush()
     sequences = [b.sequence for b in batches]
     assert sequences == [1, 10, 20, 30, 40, 50]
+    assert batcher.early_samples == 3
     assert [b.sample_count for b in batches] == [9] + [10] * 4 + [5]
     assert batches[0].first_sample_utc_ns == first_index * SAMPLE_PERIOD_NS
     assert sequence_of(batches[1].first_sample_utc_ns, NOT_BEFORE, SAMPLE_PERIOD_NS) == 10

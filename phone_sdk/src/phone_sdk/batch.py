@@ -209,7 +209,7 @@ class Batcher:
     Batch boundaries fall where ``sequence % batch_samples == 0``, so batches from the same grant
     line up even across app restarts. A batch is emitted when it is full, or early when the grid
     jumps (its run ended). Samples before the grant's not-before instant or after its not-after
-    instant are never batched (those after are counted in ``expired_samples``).
+    instant are never batched (counted in ``early_samples`` and ``expired_samples``).
     """
 
     def __init__(
@@ -223,6 +223,7 @@ class Batcher:
             raise ValueError("batch_samples must be at least 1")
         self.not_before_utc_ns = not_before_utc_ns
         self.not_after_utc_ns = not_after_utc_ns
+        self.early_samples = 0
         self.expired_samples = 0
         self.fields = frozenset(fields)
         self.batch_samples = batch_samples
@@ -234,9 +235,12 @@ class Batcher:
         """Add grid samples; returns the batches they complete."""
         first_allowed = -(-self.not_before_utc_ns // series.period_ns) * series.period_ns
         if series.end_utc_ns <= first_allowed:
+            self.early_samples += len(series)
             return []
         if series.start_utc_ns < first_allowed:
-            series = series[(first_allowed - series.start_utc_ns) // series.period_ns :]
+            early = (first_allowed - series.start_utc_ns) // series.period_ns
+            self.early_samples += early
+            series = series[early:]
         if self.not_after_utc_ns is not None and series.utc_ns()[-1] > self.not_after_utc_ns:
             allowed = max(0, (self.not_after_utc_ns - series.start_utc_ns) // series.period_ns + 1)
             self.expired_samples += len(series) - allowed

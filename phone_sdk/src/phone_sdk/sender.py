@@ -233,10 +233,11 @@ class PhoneSender:
     def rejections(self) -> Counter:
         """Everything rejected so far, by reason: input samples and messages from the network.
 
-        ``after_grant_expiry`` counts grid samples not sent because the grant had expired.
+        ``before_grant`` and ``after_grant_expiry`` count grid samples not sent because they lie
+        outside the grant's validity.
         """
-        expired = Counter({"after_grant_expiry": self._batcher.expired_samples})
-        return self.pipeline.rejections + self.stats.rejections + expired
+        outside = Counter({"before_grant": self._batcher.early_samples, "after_grant_expiry": self._batcher.expired_samples})
+        return self.pipeline.rejections + self.stats.rejections + outside
 
     # -- the app's side -----------------------------------------------------------------------
     def push_core_motion(
