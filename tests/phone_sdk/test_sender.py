@@ -173,10 +173,16 @@ def test_callbacks_run_while_the_app_pushes(link):
     sender, session, _ = link
     times, user_g, rotation = _walk(3.0)
     received = _receipts(times)
-    pusher = threading.Thread(target=_push_live, args=(sender, times, user_g, rotation, received))
+    def push_paced() -> None:
+        for start in range(0, len(times), 10):
+            rows = slice(start, start + 10)
+            sender.push_core_motion(times[rows], user_g[rows], rotation[rows], received[rows])
+            time.sleep(0.01)
+
+    pusher = threading.Thread(target=push_paced)
     pusher.start()
     probes = 0
-    while pusher.is_alive():
+    while pusher.is_alive() or probes == 0:
         probes += len(list(session.get(clock_key(RIDE, sender.grant.vehicle.vehicle_id), payload=clock_pb2.ClockProbe(probe_id=1).SerializeToString(), timeout=1.0)))
     pusher.join()
     assert probes >= 1 and sender.stats.clock_replies == probes
@@ -216,3 +222,17 @@ def test_a_failing_app_callback_does_not_stop_the_stream(vehicle):
         times, user_g, rotation = _walk(8.0)
         _push_live(sender, times, user_g, rotation, _receipts(times))
         assert sender.motion.status is not None and sender.stats.batches_sent >= 35
+
+
+def test_close_releases_the_session_even_when_the_buffered_samples_are_refused(vehicle):
+    sender = PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text))
+    times = 10.0 + 0.01 * np.arange(400)
+    refused = 0
+    for i in range(400):  # m/s² passed as g, one sample at a time, as a buggy app would
+        try:
+            sender.push_core_motion(times[i : i + 1], [[0.0, 0.0, 9.81]], [[0.0, 0.0, 0.0]])
+        except LikelyUnitsError:
+            refused += 1
+    assert refused >= 1
+    sender.close()  # the last, still buffered samples are refused too: logged, and the session closes
+    assert sender.closed

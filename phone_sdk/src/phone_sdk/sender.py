@@ -25,7 +25,7 @@ import zenoh
 from google.protobuf.message import DecodeError
 
 from phone_sdk.batch import BATCH_SAMPLES, Batcher
-from phone_sdk.checks import MAX_CHUNK_SAMPLES, ChunkError
+from phone_sdk.checks import MAX_CHUNK_SAMPLES, ChunkError, ImuInputError
 from phone_sdk.consent import (
     BatchSealer,
     DeviceKey,
@@ -217,16 +217,22 @@ class PhoneSender:
         with self._lock:
             if self._closed:
                 return
-            self._drain()
-            if not self._revoked:
-                self._publish(self._batcher.flush())
-            self._closed = True
+            try:
+                self._drain()
+                if not self._revoked:
+                    self._publish(self._batcher.flush())
+            except ImuInputError as error:
+                # The buffered samples were refused; closing must still release the session.
+                LOGGER.warning("samples buffered at close were refused: %s", error)
+            finally:
+                self._closed = True
         for entity in (*self._entities, self._imu_publisher, self._grant_publisher):
             entity.undeclare()
         self._session.close()
 
     @property
     def closed(self) -> bool:
+        """Whether :meth:`close` has run."""
         return self._closed
 
     @property
