@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/receiver_load.py --phones 50 --own 5 --seconds 30 --foreign-rides
 
 A "swarm" process runs the phones (one Zenoh session; phone_sdk grants, codec and sealing; real
-100 Hz motion, one sealed batch per phone every 100 ms) and the receiver runs in this process, so
+100 Hz motion, one sealed batch per phone every ``--batch-samples`` samples) and the receiver runs in this process, so
 its CPU time and memory are this process's. By default every phone is on a ride the receiver
 follows (the worst case: the other vehicles' batches all reach it and must be dropped unopened);
 with ``--foreign-rides`` the other vehicles' phones are on rides it does not follow, as in a real
@@ -27,6 +27,7 @@ import threading
 import time
 
 import numpy as np
+from phone_sdk.batch import BATCH_SAMPLES
 
 PERIOD_NS = 10_000_000
 
@@ -104,22 +105,28 @@ def run_swarm(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     sent = {grant.grant_id.hex(): 0 for grant, _, _ in phones}
     rng = np.random.default_rng(0)
-    next_index = time.time_ns() // PERIOD_NS
-    while not stop.is_set():
-        start_ns = next_index * PERIOD_NS
-        t = (start_ns + np.arange(10) * PERIOD_NS) / 1e9
-        for phone, (grant, sealer, publisher) in enumerate(phones):
-            walk = np.sin(2 * np.pi * 1.8 * t + phone)[:, None]
-            series = UniformImuSeries(
-                start_ns, PERIOD_NS, walk * [1.0, 2.0, 0.5] + rng.normal(0, 0.05, (10, 3)),
-                walk * [0.3, 0.1, 0.2], np.zeros(10, bool),
-            )
-            batch, _ = encode_batch(series, sequence_of(start_ns, grant.not_before_utc_ns, PERIOD_NS), grant.fields)
-            publisher.put(sealer.seal(batch).SerializeToString())
-            sent[grant.grant_id.hex()] += 1
-        next_index += 10
-        stop.wait(max(0.0, next_index * PERIOD_NS / 1e9 - time.time()))
-    print(json.dumps(sent), flush=True)
+    size = args.batch_samples
+    # The first batch boundary (a multiple of the batch size) at or after every grant's start.
+    latest_start = max((grant.not_before_utc_ns for grant, _, _ in phones), default=time.time_ns())
+    next_index = -(-latest_start // PERIOD_NS // size) * size
+    try:
+        while not stop.is_set():
+            start_ns = next_index * PERIOD_NS
+            t = (start_ns + np.arange(size) * PERIOD_NS) / 1e9
+            for phone, (grant, sealer, publisher) in enumerate(phones):
+                walk = np.sin(2 * np.pi * 1.8 * t + phone)[:, None]
+                series = UniformImuSeries(
+                    start_ns, PERIOD_NS, walk * [1.0, 2.0, 0.5] + rng.normal(0, 0.05, (size, 3)),
+                    walk * [0.3, 0.1, 0.2], np.zeros(size, bool),
+                )
+                batch, _ = encode_batch(series, sequence_of(start_ns, grant.not_before_utc_ns, PERIOD_NS), grant.fields)
+                publisher.put(sealer.seal(batch).SerializeToString())
+                sent[grant.grant_id.hex()] += 1
+            next_index += size
+            stop.wait(max(0.0, next_index * PERIOD_NS / 1e9 - time.time()))
+    finally:
+        # The receiver waits for this line: it must come even if a phone failed.
+        print(json.dumps(sent), flush=True)
     for entity in entities:
         entity.undeclare()
     session.close()
@@ -137,48 +144,54 @@ def run_receiver(args: argparse.Namespace) -> int:
     port_probe.close()
     swarm = subprocess.Popen(
         [sys.executable, __file__, "--role", "swarm", "--vehicle-key", keys.public_text, "--endpoint", endpoint,
-         "--phones", str(args.phones), "--own", str(args.own), "--rides", str(args.rides)]
+         "--phones", str(args.phones), "--own", str(args.own), "--rides", str(args.rides),
+         "--batch-samples", str(args.batch_samples)]
         + (["--foreign-rides"] if args.foreign_rides else []),
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
     )
-    assert swarm.stdout.readline().strip() == "ready"
-    rides = sorted({_ride_of(phone, args) for phone in range(args.own)}) or ["zone-0"]
-    options = VehicleReceiverOptions(keys=keys, rides=tuple(rides), connect_endpoints=(endpoint,), log_lines_per_second=0)
-    with VehicleReceiver(options) as receiver:
-        deadline = time.monotonic() + 20
-        while len(receiver.grants()) < args.own and time.monotonic() < deadline:
-            time.sleep(0.05)
-        swarm.stdin.write("go\n")
-        swarm.stdin.flush()
-        time.sleep(args.warmup_seconds)
-        usage0, wall0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
-        time.sleep(args.seconds)
-        usage1, wall1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
-        memory = _memory_kib()
-        clocks = [clock for clock in map(receiver.clock_offset, rides) if clock is not None]
-        swarm.send_signal(signal.SIGTERM)
-        sent = json.loads(swarm.stdout.readline())
-        swarm.wait(timeout=20)
-        time.sleep(1.0)  # the last batches in flight
-        own = {grant_id.hex(): receiver.core.accepted_batches(ride, grant_id) for ride in rides for grant_id in receiver.grants(ride)}
-        cpu_s = (usage1.ru_utime - usage0.ru_utime) + (usage1.ru_stime - usage0.ru_stime)
-        report = {
-            "phones": args.phones,
-            "own_phones": args.own,
-            "followed_rides": len(rides),
-            "foreign_rides": args.foreign_rides,
-            "measured_s": round(wall1 - wall0, 2),
-            "cpu_share_of_one_core": round(cpu_s / (wall1 - wall0), 4),
-            **memory,
-            "own_batches_sent": sum(sent[h] for h in own),
-            "own_batches_accepted": sum(own.values()),
-            "own_batches_dropped": sum(sent[h] - own[h] for h in own),
-            "all_batches_sent": sum(sent.values()),
-            "rejections": receiver.rejection_counts(),
-            # Phones and receiver share this machine's clock: the true offset is 0.
-            "clock_max_abs_offset_us": max((abs(c.offset_ns) / 1e3 for c in clocks), default=None),
-            "clock_max_uncertainty_us": max((c.uncertainty_ns / 1e3 for c in clocks), default=None),
-        }
+    try:
+        assert swarm.stdout.readline().strip() == "ready"
+        rides = sorted({_ride_of(phone, args) for phone in range(args.own)}) or ["zone-0"]
+        options = VehicleReceiverOptions(keys=keys, rides=tuple(rides), connect_endpoints=(endpoint,), log_lines_per_second=0)
+        with VehicleReceiver(options) as receiver:
+            deadline = time.monotonic() + 20
+            while len(receiver.grants()) < args.own and time.monotonic() < deadline:
+                time.sleep(0.05)
+            swarm.stdin.write("go\n")
+            swarm.stdin.flush()
+            time.sleep(args.warmup_seconds)
+            usage0, wall0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+            time.sleep(args.seconds)
+            usage1, wall1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+            memory = _memory_kib()
+            clocks = [clock for clock in map(receiver.clock_offset, rides) if clock is not None]
+            swarm.send_signal(signal.SIGTERM)
+            sent = json.loads(swarm.stdout.readline())
+            swarm.wait(timeout=20)
+            time.sleep(1.0)  # the last batches in flight
+            own = {grant_id.hex(): receiver.core.accepted_batches(ride, grant_id) for ride in rides for grant_id in receiver.grants(ride)}
+            cpu_s = (usage1.ru_utime - usage0.ru_utime) + (usage1.ru_stime - usage0.ru_stime)
+            report = {
+                "phones": args.phones,
+                "batch_samples": args.batch_samples,
+                "own_phones": args.own,
+                "followed_rides": len(rides),
+                "foreign_rides": args.foreign_rides,
+                "measured_s": round(wall1 - wall0, 2),
+                "cpu_share_of_one_core": round(cpu_s / (wall1 - wall0), 4),
+                **memory,
+                "own_batches_sent": sum(sent[h] for h in own),
+                "own_batches_accepted": sum(own.values()),
+                "own_batches_dropped": sum(sent[h] - own[h] for h in own),
+                "all_batches_sent": sum(sent.values()),
+                "rejections": receiver.rejection_counts(),
+                # Phones and receiver share this machine's clock: the true offset is 0.
+                "clock_max_abs_offset_us": max((abs(c.offset_ns) / 1e3 for c in clocks), default=None),
+                "clock_max_uncertainty_us": max((c.uncertainty_ns / 1e3 for c in clocks), default=None),
+            }
+    finally:
+        if swarm.poll() is None:  # it failed or hung: never leave it behind
+            swarm.kill()
     print(json.dumps(report, sort_keys=True))
     return 0
 
@@ -189,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--own", type=int, default=5, help="of which granted to this vehicle (default: %(default)s)")
     parser.add_argument("--rides", type=int, default=5, help="rides the zone's phones share (default: %(default)s)")
     parser.add_argument("--foreign-rides", action="store_true", help="other vehicles' phones on rides not followed")
+    parser.add_argument("--batch-samples", type=int, default=BATCH_SAMPLES,
+                        help="samples per batch (default: the phone SDK's, %(default)s)")
     parser.add_argument("--seconds", type=float, default=30.0, help="measured span (default: %(default)s)")
     parser.add_argument("--warmup-seconds", type=float, default=3.0, help="before measuring (default: %(default)s)")
     parser.add_argument("--role", choices=["receiver", "swarm"], default="receiver", help=argparse.SUPPRESS)
