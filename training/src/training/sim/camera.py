@@ -92,10 +92,6 @@ class Camera:
         px = np.stack([self.fx_px * cam[..., 0] / depth + self.cx_px, self.fy_px * cam[..., 1] / depth + self.cy_px], -1)
         return px, cam[..., 2]
 
-    def half_width_at_depth_m(self, forward_m: float) -> float:
-        """Half the visible width of the ground strip ``forward_m`` ahead (ignoring pitch), metres."""
-        return float(forward_m * np.tan(self.hfov_rad / 2.0))
-
     def as_json(self) -> dict[str, float | int | list[list[float]]]:
         """A JSON-able description for scene.json."""
         return {

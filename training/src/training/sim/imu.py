@@ -124,7 +124,9 @@ def true_motion(trajectory: PhoneTrajectory, dt_s: float) -> tuple[np.ndarray, n
     return acceleration_phone, body_rate_radps(trajectory.rotation, dt_s)
 
 
-def _sample_times(rng: np.random.Generator, seconds: float, clock: PhoneClock, errors: SensorErrors, start_utc_ns: int):
+def _sample_times(
+    rng: np.random.Generator, seconds: float, clock: PhoneClock, errors: SensorErrors, start_utc_ns: int
+) -> tuple[np.ndarray, np.ndarray]:
     """True scene times [N] (s) of the samples kept, and their since-boot stamps [N] (s)."""
     boot_at_start_s = (start_utc_ns - clock.boot_utc_ns) * 1e-9 * (1.0 + clock.clock_drift_ppm * 1e-6)
     period = 1.0 / clock.sample_rate_hz

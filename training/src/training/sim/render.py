@@ -54,7 +54,8 @@ class FrameAnnotation:
     drawn_order: list[int]
 
 
-def _quad(a: np.ndarray, b: np.ndarray, width_a: float, width_b: float) -> np.ndarray | None:
+def _quad(a: np.ndarray, b: np.ndarray, width_a: float, width_b: float) -> np.ndarray:
+    """[4, 2] corners of a quad from pixel point ``a`` to ``b`` with widths ``width_a`` and ``width_b`` (px)."""
     axis = b - a
     length = float(np.hypot(axis[0], axis[1]))
     if length < 1e-3:

@@ -27,19 +27,3 @@ def raised_cosine(t_s: np.ndarray, start_s: float, duration_s: float) -> np.ndar
     u = np.clip((np.asarray(t_s) - start_s) / max(duration_s, 1e-9), 0.0, 1.0)
     return 0.5 - 0.5 * np.cos(np.pi * u)
 
-
-def second_order_follow(target: np.ndarray, dt_s: float, time_constant_s: float) -> np.ndarray:
-    """``target`` [T] passed through a critically damped second-order system (unit gain): [T].
-
-    Step changes of the target become smooth S-curves whose first derivative is continuous,
-    like a walker easing into a new speed or heading.
-    """
-    omega = 1.0 / time_constant_s
-    out = np.empty_like(target, dtype=np.float64)
-    value, rate = float(target[0]), 0.0
-    for index, goal in enumerate(target):
-        accel = omega * omega * (goal - value) - 2.0 * omega * rate
-        rate += accel * dt_s
-        value += rate * dt_s
-        out[index] = value
-    return out
