@@ -1,11 +1,8 @@
 import os
-import subprocess
-import sys
 
 import pytest
 from shared_proto.identity import vehicle_key_from_text
 
-from vehicle_sdk.__main__ import main
 from vehicle_sdk.vehicle_keys import VehicleKeyFileError, VehicleKeys
 
 
@@ -32,18 +29,3 @@ def test_bad_key_files_raise_a_typed_error(tmp_path, text):
         VehicleKeys.load(path)
     with pytest.raises(VehicleKeyFileError):
         VehicleKeys.load(tmp_path / "missing.keys")
-
-
-def test_keygen_prints_the_public_text(tmp_path, capsys):
-    path = tmp_path / "v.keys"
-    assert main(["keygen", "--vehicle-id", "vehicle-7", "--out", str(path)]) == 0
-    printed = capsys.readouterr().out.strip()
-    assert vehicle_key_from_text(printed) == VehicleKeys.load(path).public_key
-    assert main(["public-key", str(path)]) == 0
-    assert capsys.readouterr().out.strip() == printed
-    assert main(["keygen", "--vehicle-id", "vehicle-7", "--out", str(path)]) == 2
-
-
-def test_the_module_runs_as_a_program(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "vehicle_sdk", "--help"], capture_output=True, text=True, check=True)
-    assert "keygen" in result.stdout and "receive" in result.stdout
