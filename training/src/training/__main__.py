@@ -76,7 +76,8 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--baselines", action="store_true", help="also score baselines 1-4 and train and score 6")
     evaluate.add_argument("--ablations", nargs="*", default=[], choices=["window", "lowpass"],
                           help="retrain and score per window length (100/150/180/200) or with/without low-pass")
-    evaluate.add_argument("--ablation-epochs", type=int, default=10)
+    evaluate.add_argument("--ablation-epochs", type=int, default=10, help="epochs of each ablation retraining")
+    evaluate.add_argument("--baseline-epochs", type=int, default=10, help="epochs of baselines 5 and 6")
     evaluate.add_argument("--report", type=Path, default=None, help="write the markdown tables here (and .json beside)")
 
     exporting = commands.add_parser("export", help="ONNX fp32 + int8 and the model card, measured on the test split")
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "features":
         print(json.dumps(commands.run_features(paths, progress), indent=1))
     elif args.command == "windows":
-        print(json.dumps(commands.describe_windows(paths, WindowConfig(frames=args.frames)), indent=1))
+        print(json.dumps(commands.describe_windows(paths, WindowConfig(frames=args.frames), progress), indent=1))
     elif args.command == "train":
         from phone_sdk.filters import DEFAULT_CUTOFF_HZ
 
@@ -115,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary, indent=1))
     elif args.command == "evaluate":
         text, results = commands.run_evaluate(paths, args.checkpoint, args.baselines, tuple(args.ablations),
-                                              args.ablation_epochs, progress)
+                                              args.ablation_epochs, args.baseline_epochs, progress)
         print(text)
         if args.report is not None:
             args.report.parent.mkdir(parents=True, exist_ok=True)

@@ -60,11 +60,11 @@ def run_features(paths: DataPaths, progress: bool = True) -> dict[str, object]:
     return {"scenes": len(scenes), "failed": failures, "seconds": round(time.monotonic() - started, 1)}
 
 
-def describe_windows(paths: DataPaths, window: WindowConfig) -> dict[str, object]:
+def describe_windows(paths: DataPaths, window: WindowConfig, progress: bool = True) -> dict[str, object]:
     """Scenes, windows, samples and exclusions per split."""
     split = scene_split(paths.recordings)
     out: dict[str, object] = {}
-    for name, (windows, counts) in load_splits(paths, window).items():
+    for name, (windows, counts) in load_splits(paths, window, progress=progress).items():
         out[name] = {"scenes": len(split[name]), "samples_by_candidates": _samples_by_n(windows), **counts.to_json()}
     return out
 
@@ -111,10 +111,11 @@ def run_train(
 
 def run_evaluate(
     paths: DataPaths, checkpoint_path: Path, baselines: bool, ablations: tuple[str, ...], ablation_epochs: int,
-    progress: bool = True,
+    baseline_epochs: int = 10, progress: bool = True,
 ) -> tuple[str, dict[str, object]]:
     """Table II on the test split for the model and the baselines, plus the requested ablations.
 
+    Baselines 5 and 6 are trained on the train split for ``baseline_epochs`` passes first.
     Returns (markdown, JSON-ready results).
     """
     checkpoint = Checkpoint.load(checkpoint_path)
@@ -124,13 +125,19 @@ def run_evaluate(
     rows: dict[str, AccuracyTable] = {"random guess": random_guess(test_windows)}
     if baselines:
         rows.update(_handcrafted_rows(test_windows))
-        flow = train_flow_regression(train_windows, checkpoint.window, checkpoint.encoder, checkpoint.train,
-                                     progress=progress)
+        flow = train_flow_regression(train_windows, checkpoint.window, checkpoint.encoder,
+                                     replace(checkpoint.train, epochs=baseline_epochs), progress=progress)
         rows["6) 2D optical flow (IMU regressed to flow)"] = score(test_windows, flow.distances(test_windows))
-        rows[orientation_cnn.LABEL] = score(test_windows, _orientation_baseline(paths, train_windows, progress).distances(test_windows))
+        orientation = _orientation_baseline(paths, train_windows, baseline_epochs, progress)
+        rows[orientation_cnn.LABEL] = score(test_windows, orientation.distances(test_windows))
     rows["ours (torch fp32)"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, test_windows,
                                                checkpoint.normalisation)
-    text = "### Table II layout (simulated test split)\n\n" + markdown_table(rows)
+    counts = data["test"][1]
+    text = (
+        f"### Table II layout (SIMULATED test split: {len(scene_split(paths.recordings)['test'])} scenes, "
+        f"{sum(rows['random guess'].total.values())} samples with N ≥ 2)\n\n" + markdown_table(rows)
+        + f"\nExcluded and counted: {json.dumps(counts.to_json())}\n"
+    )
     results: dict[str, object] = {"simulated": True, "table": {name: t.to_json() for name, t in rows.items()},
                                   "test_counts": data["test"][1].to_json()}
     for ablation in ablations:
@@ -141,7 +148,9 @@ def run_evaluate(
     return text, results
 
 
-def _orientation_baseline(paths: DataPaths, train_windows: WindowSet, progress: bool) -> orientation_cnn.OrientationBaseline:
+def _orientation_baseline(
+    paths: DataPaths, train_windows: WindowSet, epochs: int, progress: bool
+) -> orientation_cnn.OrientationBaseline:
     split = scene_split(paths.recordings)
     crops = {
         scene: orientation_cnn.load_scene_crops(paths.recordings / scene,
@@ -149,7 +158,7 @@ def _orientation_baseline(paths: DataPaths, train_windows: WindowSet, progress: 
                                                 paths.cache / "crops", scene)
         for scene in tqdm(split["train"] + split["test"], desc="crops", unit="scene", disable=not progress, leave=False)
     }
-    return orientation_cnn.train_orientation(train_windows, crops, progress=progress)
+    return orientation_cnn.train_orientation(train_windows, crops, epochs=epochs, progress=progress)
 
 
 def _handcrafted_rows(test_windows: WindowSet) -> dict[str, AccuracyTable]:
