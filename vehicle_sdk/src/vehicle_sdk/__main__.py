@@ -7,7 +7,12 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ("vehicle_sdk.receiver.cli", "vehicle_sdk.perception.features_command")
+COMMAND_MODULES = (
+    "vehicle_sdk.receiver.cli",
+    "vehicle_sdk.perception.features_command",
+    "vehicle_sdk.locate",
+    "vehicle_sdk.evaluate_command",
+)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,104 @@
+import json
+
+import numpy as np
+import onnx
+import pytest
+from onnx import numpy_helper
+
+from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError, embedding_distance, read_card
+from vehicle_sdk.features import TrackWindow
+
+
+def _weight(path):
+    return next(numpy_helper.to_array(t) for t in onnx.load(str(path)).graph.initializer if t.name == "w")
+
+
+def _track(track_id, superpixels, rng):
+    return TrackWindow(0, track_id, rng.normal(size=(superpixels, 150, 2)).astype(np.float32),
+                       rng.uniform(20, 100, size=(150, 2)).astype(np.float32),
+                       rng.normal(size=(150, 4)).astype(np.float32), np.ones(150, bool),
+                       np.arange(superpixels))
+
+
+def test_imu_is_normalised_by_the_card_and_embedded(tiny_models):
+    encoders = Encoders.load(tiny_models)
+    imu = np.random.default_rng(1).normal(size=(450, 6)).astype(np.float32)
+    expected = (imu / 2.0).reshape(150, 18) @ _weight(tiny_models / "imu_encoder.int8.onnx")
+    np.testing.assert_allclose(encoders.embed_imu(imu), expected, rtol=1e-5, atol=1e-5)
+    assert encoders.embed_imu(np.stack([imu, imu])).shape == (2, 150, 4)
+    with pytest.raises(ValueError):
+        encoders.embed_imu(np.zeros((300, 6)))
+
+
+def test_track_embedding_is_the_mean_over_its_superpixels(tiny_models):
+    encoders = Encoders.load(tiny_models)
+    rng = np.random.default_rng(2)
+    track = _track(7, 3, rng)
+    weight = _weight(tiny_models / "visual_encoder.int8.onnx")
+    rows = [np.hstack([track.v[i] / [1.0, 0.5], track.k / 10.0, track.b / [100.0, 40.0]]) @ weight for i in range(3)]
+    np.testing.assert_allclose(encoders.embed_tracks([track])[0], np.mean(rows, axis=0), rtol=1e-4, atol=1e-4)
+
+
+def test_distances_follow_the_card_rule_and_skip_tracks_without_superpixels(tiny_models):
+    encoders = Encoders.load(tiny_models)
+    rng = np.random.default_rng(3)
+    imu = rng.normal(size=(450, 6)).astype(np.float32)
+    tracks = [_track(1, 2, rng), _track(2, 0, rng), _track(3, 5, rng)]
+    distances = encoders.distances(imu, tracks)
+    assert set(distances) == {1, 3}
+    embedded = encoders.embed_tracks([tracks[0]])[0]
+    gap = encoders.embed_imu(imu) - embedded
+    assert distances[1] == pytest.approx(np.sqrt((gap**2).sum(-1).mean()), rel=1e-5)
+    assert encoders.distances(imu, [tracks[1]]) == {}
+
+
+def test_embedding_distance_broadcasts_over_candidates():
+    a = np.zeros((5, 3))
+    b = np.stack([np.zeros((5, 3)), np.ones((5, 3))])
+    np.testing.assert_allclose(embedding_distance(a, b), [1e-6, np.sqrt(3)], atol=1e-6)
+
+
+def test_fp32_is_an_option(tiny_models):
+    assert Encoders.load(tiny_models, precision="fp32").precision == "fp32"
+    with pytest.raises(ModelCardError):
+        Encoders.load(tiny_models, precision="fp16")
+
+
+def test_missing_models_are_a_typed_error(tmp_path, tiny_models):
+    with pytest.raises(ModelsMissingError):
+        Encoders.load(tmp_path / "nothing-here")
+    (tiny_models / "visual_encoder.int8.onnx").unlink()
+    with pytest.raises(ModelsMissingError):
+        Encoders.load(tiny_models)
+
+
+def test_a_file_from_another_export_is_refused(tiny_models):
+    path = tiny_models / "imu_encoder.int8.onnx"
+    path.write_bytes(path.read_bytes() + b"\0")
+    with pytest.raises(ModelCardError, match="sha256"):
+        Encoders.load(tiny_models)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda c: c.update(format="other/1"),
+        lambda c: c["window"].pop("imu_samples"),
+        lambda c: c["matching"].update(distance="cosine"),
+        lambda c: c["normalisation"].update(imu=[1.0, 0.0, 1.0, 1.0, 1.0, 1.0]),
+        lambda c: c["normalisation"].update(flow_px=[1.0]),
+        lambda c: c.update(default_precision="fp16"),
+    ],
+)
+def test_bad_cards_are_refused_by_name(tiny_models, change):
+    card = json.loads((tiny_models / "model_card.json").read_text())
+    change(card)
+    (tiny_models / "model_card.json").write_text(json.dumps(card))
+    with pytest.raises(ModelCardError):
+        read_card(tiny_models)
+
+
+def test_a_card_that_is_not_json_is_a_card_error(tiny_models):
+    (tiny_models / "model_card.json").write_text("{not json")
+    with pytest.raises(ModelCardError):
+        read_card(tiny_models)

@@ -1,0 +1,139 @@
+import numpy as np
+import pytest
+
+from vehicle_sdk.encoders import Encoders, read_card
+from vehicle_sdk.engine import (
+    EngineOptions,
+    MatchEngine,
+    box_at,
+    fit_evidence_options,
+    read_calibration,
+    write_calibration,
+)
+from vehicle_sdk.features import PerceptionLogBuilder, TrackWindow
+from vehicle_sdk.imu_window import ImuWindow
+from vehicle_sdk.matching import Decision, EvidenceOptions
+from vehicle_sdk.matching.calibration import LabelledWindow
+
+
+class TableEncoders:
+    """Stands in for the ONNX encoders: each window's distances come from a table keyed by track id."""
+
+    imu_samples = 450
+
+    def __init__(self):
+        self.table: dict[int, float] = {}
+
+    def distances(self, imu, tracks):
+        return {t.track_id: self.table[t.track_id] for t in tracks if len(t.v) and t.track_id in self.table}
+
+
+def _track(track_id):
+    return TrackWindow(0, track_id, np.zeros((2, 150, 2), np.float32), np.ones((150, 2), np.float32),
+                       np.zeros((150, 4), np.float32), np.ones(150, bool), np.arange(2))
+
+
+def _imu(moving=True, coverage=1.0):
+    rng = np.random.default_rng(0)
+    samples = rng.normal(scale=1.0 if moving else 0.0, size=(450, 6)).astype(np.float32)
+    gap = np.arange(450) >= int(450 * coverage)
+    return ImuWindow(np.arange(450, dtype=np.int64), samples, gap)
+
+
+OPTIONS = EngineOptions(evidence=EvidenceOptions(temperature=0.1, absent_distance=1.0), calibrated=True)
+
+
+def test_a_consistently_nearest_track_becomes_a_match_over_windows():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.9, 2: 0.5, 3: 1.2}
+    engine = MatchEngine(encoders, OPTIONS)
+    decisions = [engine.decide("rider", 20 * w, [_track(1), _track(2), _track(3)], _imu(), {2: (1, 2, 3, 4)})
+                 for w in range(4)]
+    first, last = decisions[0].result, decisions[-1].result
+    assert last.decision is Decision.MATCH and last.track_id == 2 and last.box_px == (1, 2, 3, 4)
+    assert last.confidence > first.confidence
+    assert last.window_end_frame == 60 + 149 and last.distances == encoders.table
+
+
+def test_a_window_names_the_nearest_candidate_even_when_it_is_not_a_match():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.95, 2: 0.9}
+    result = MatchEngine(encoders, OPTIONS).decide("rider", 0, [_track(1), _track(2)], _imu()).result
+    assert result.decision is not Decision.MATCH and result.track_id == 2
+
+
+def test_no_pick_is_forced_when_every_candidate_is_far():
+    encoders = TableEncoders()
+    encoders.table = {1: 2.0, 2: 2.5}
+    engine = MatchEngine(encoders, OPTIONS)
+    for w in range(3):
+        result = engine.decide("rider", 20 * w, [_track(1), _track(2)], _imu()).result
+    assert result.decision is Decision.NOT_VISIBLE
+
+
+def test_a_still_phone_is_insufficient_motion_never_a_match():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.1}
+    engine = MatchEngine(encoders, OPTIONS)
+    for w in range(5):
+        result = engine.decide("rider", 20 * w, [_track(1)], _imu(moving=False)).result
+        assert result.decision is Decision.INSUFFICIENT_MOTION
+
+
+def test_missing_or_gappy_imu_adds_nothing_and_is_uncertain():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.1}
+    engine = MatchEngine(encoders, OPTIONS)
+    for imu in (None, _imu(coverage=0.5)):
+        decided = engine.decide("rider", 0, [_track(1)], imu)
+        assert decided.result.decision is Decision.UNCERTAIN and decided.verdict is None
+        assert decided.result.track_id is None and decided.result.distances == {}
+
+
+def test_forget_drops_a_phones_evidence():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.2, 2: 1.5}
+    engine = MatchEngine(encoders, OPTIONS)
+    for w in range(4):
+        confident = engine.decide("rider", 20 * w, [_track(1), _track(2)], _imu()).result.confidence
+    engine.forget("rider")
+    assert engine.decide("rider", 80, [_track(1), _track(2)], _imu()).result.confidence < confident
+
+
+def test_calibration_round_trips_beside_the_card(tmp_path):
+    assert read_calibration(tmp_path) is None
+    evidence = EvidenceOptions(temperature=0.3, absent_distance=0.7)
+    write_calibration(tmp_path, evidence, {"windows": 3})
+    assert read_calibration(tmp_path) == evidence
+
+
+def test_fit_puts_the_open_set_distance_between_carriers_and_others():
+    rng = np.random.default_rng(4)
+    windows = [LabelledWindow({1: float(rng.normal(0.3, 0.05)), 2: float(rng.normal(1.0, 0.05)),
+                               3: float(rng.normal(1.0, 0.05))}, 1) for _ in range(60)]
+    evidence, nll = fit_evidence_options(windows)
+    assert 0.3 < evidence.absent_distance < 1.0 and np.isfinite(nll)
+
+
+def test_options_come_from_the_card_and_the_calibration_beside_it(tiny_models):
+    write_calibration(tiny_models, EvidenceOptions(temperature=0.5, absent_distance=2.0), {})
+    options = EngineOptions.for_models(Encoders.load(tiny_models))
+    assert options.calibrated and options.evidence.absent_distance == 2.0
+    assert options.min_track_frames == read_card(tiny_models)["window"]["min_track_frames"]
+
+
+def test_engine_runs_on_the_onnx_encoders(tiny_models):
+    engine = MatchEngine(Encoders.load(tiny_models))
+    assert not engine.options.calibrated
+    result = engine.decide("rider", 0, [_track(1), _track(2)], _imu()).result
+    assert set(result.distances) == {1, 2} and all(np.isfinite(list(result.distances.values())))
+
+
+def test_box_at_takes_the_last_sighting_and_scales():
+    builder = PerceptionLogBuilder((100, 50))
+    empty = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2), np.float32)
+    builder.add_frame(0, np.array([4]), np.array([[10, 10, 20, 30]], np.float32), np.zeros((1, 2, 3)), *empty)
+    builder.add_frame(1, np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros((0, 2, 3)), *empty)
+    log = builder.build()
+    assert box_at(log, 4, 1, (2.0, 1.0)) == pytest.approx((20, 10, 20, 20))
+    assert box_at(log, 5, 1) is None

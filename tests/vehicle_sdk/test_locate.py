@@ -1,0 +1,58 @@
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from vehicle_sdk.__main__ import main
+from vehicle_sdk.engine import read_calibration
+from vehicle_sdk.results import read_results
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    """A simulated 6.5 s recording of two people with phones (training.sim)."""
+    out = tmp_path_factory.mktemp("locate") / "scene"
+    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "5", "--people", "2", "--seconds", "6.5",
+                    "--out", str(out)], check=True, capture_output=True)
+    return out
+
+
+def _check_lines(results, devices, windows):
+    assert {r.device for r in results} == devices
+    assert [r.window_start_frame for r in results] == sorted(20 * w for w in range(windows) for _ in devices)
+    for result in results:
+        assert result.window_end_frame == result.window_start_frame + 149
+        if result.track_id is not None and result.box_px is not None:
+            assert len(result.box_px) == 4
+
+
+def test_locate_with_recorded_detections_then_evaluate_and_calibrate(scene, tiny_models, capsys):
+    out = scene / "results.jsonl"
+    assert main(["locate", str(scene), "--models", str(tiny_models), "--out", str(out), "--quiet"]) == 0
+    devices = {p.stem for p in (scene / "imu").glob("*.csv")}
+    frames = sum(1 for _ in open(scene / "frames.csv")) - 1
+    results = read_results(out)
+    _check_lines(results, devices, (frames - 150) // 20 + 1)
+    assert any(r.distances for r in results)
+    capsys.readouterr()
+    assert main(["evaluate", str(scene), "--json", "--fit-calibration", str(tiny_models)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["folders"] == 1 and "coverage" in summary and "false_match_rate_when_absent" in summary
+    assert read_calibration(tiny_models) is not None
+
+
+def test_locate_without_detections_runs_the_sdks_own_front_end(scene, tiny_models, tmp_path):
+    bare = tmp_path / "bare"
+    shutil.copytree(scene, bare, ignore=shutil.ignore_patterns("detections.txt", "keypoints.csv", "results.jsonl"))
+    assert main(["locate", str(bare), "--models", str(tiny_models), "--quiet"]) == 0
+    results = read_results(bare / "results.jsonl")
+    assert {r.device for r in results} == {p.stem for p in (bare / "imu").glob("*.csv")}
+
+
+def test_locate_says_plainly_when_there_are_no_models(scene, tmp_path, capsys):
+    assert main(["locate", str(scene), "--models", str(tmp_path / "empty"), "--quiet"]) == 2
+    assert "model_card.json" in capsys.readouterr().err

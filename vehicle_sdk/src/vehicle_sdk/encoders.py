@@ -1,0 +1,242 @@
+"""The runtime of the exported encoders: model card, onnxruntime sessions, normalisation, distance.
+
+Everything the encoders need at run time comes from ``models/model_card.json`` (written by
+``python -m training export``): which files to load, their sha256, the window, the per-channel
+divisors and the distance rule. Nothing here imports torch.
+
+    IMU window [450, 6] (m/s², rad/s)      ──/ divisors ──► imu_encoder    ──► [T, H]
+    track: v [K, T, 2], k [T, 4], b [T, 2] ──/ divisors ──► visual_encoder ──► [K, T, H] ─mean over K─► [T, H]
+    distance = sqrt(mean_t sum_h (imu[t, h] − visual[t, h])²)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from vehicle_sdk.features import TrackWindow
+
+CARD_NAME = "model_card.json"
+CARD_FORMAT = "rendezvous-model-card/1"
+PRECISIONS = ("int8", "fp32")
+
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "": ("format", "files", "default_precision", "inputs", "outputs", "window", "normalisation", "encoder",
+         "matching", "training", "accuracy"),
+    "window": ("frames", "stride_frames", "fps", "imu_rate_hz", "imu_samples", "low_motion_std_mps2", "min_track_frames"),
+    "encoder": ("hidden_size", "embedding_shape", "alpha", "beta"),
+    "matching": ("distance", "visual_reduction", "margin_kappa"),
+    "normalisation": ("rule", "imu", "flow_px", "shoulders_px", "box_size_px"),
+    "training": ("data", "simulated", "commit"),
+    "accuracy": ("fp32", "int8"),
+}
+
+DISTANCE_RULE = "sqrt(mean over steps t of sum over h of (imu[t, h] - visual[t, h])**2)"
+VISUAL_REDUCTION = "mean of the visual embeddings [T, H] over the candidate's superpixels, then the distance"
+NORMALISATION_RULE = "input / divisor per channel (no shift, so zero padding stays zero)"
+_CHANNELS = {"imu": 6, "flow_px": 2, "shoulders_px": 4, "box_size_px": 2}
+
+
+class ModelCardError(ValueError):
+    """The card is missing a field the runtime needs, has the wrong format, or its files do not match."""
+
+
+class ModelsMissingError(FileNotFoundError):
+    """No model card (or one of its files) in the models folder: nothing has been exported there."""
+
+
+def default_models_dir() -> Path:
+    """``$RENDEZVOUS_MODELS`` if set, else ``./models`` if it exists, else the repository's ``models/``."""
+    if os.environ.get("RENDEZVOUS_MODELS"):
+        return Path(os.environ["RENDEZVOUS_MODELS"])
+    local = Path("models")
+    if (local / CARD_NAME).is_file():
+        return local
+    return Path(__file__).resolve().parents[3] / "models"
+
+
+def validate_card(card: dict) -> None:
+    """Raise :class:`ModelCardError` naming the first wrong or missing field the runtime reads."""
+    if not isinstance(card, dict) or card.get("format") != CARD_FORMAT:
+        found = card.get("format") if isinstance(card, dict) else type(card).__name__
+        raise ModelCardError(f"format is {found!r}, expected {CARD_FORMAT!r}")
+    for section, keys in REQUIRED.items():
+        holder = card if not section else card.get(section)
+        if not isinstance(holder, dict):
+            raise ModelCardError(f"missing section {section!r}")
+        for key in keys:
+            if key not in holder:
+                raise ModelCardError(f"missing {section + '.' if section else ''}{key}")
+    if card["matching"]["distance"] != DISTANCE_RULE or card["matching"]["visual_reduction"] != VISUAL_REDUCTION:
+        raise ModelCardError("the card's distance rule or visual reduction is not the one this runtime computes")
+    if card["normalisation"]["rule"] != NORMALISATION_RULE:
+        raise ModelCardError("the card's normalisation rule is not the one this runtime applies")
+    for name, count in _CHANNELS.items():
+        divisors = card["normalisation"][name]
+        if len(divisors) != count or not all(isinstance(d, (int, float)) and d > 0 for d in divisors):
+            raise ModelCardError(f"normalisation.{name} must be {count} positive numbers")
+    if card["default_precision"] not in PRECISIONS:
+        raise ModelCardError(f"default_precision must be one of {PRECISIONS}")
+
+
+def read_card(folder: str | Path) -> dict:
+    """Read and validate ``folder/model_card.json``; :class:`ModelsMissingError` when there is none."""
+    path = Path(folder) / CARD_NAME
+    if not path.is_file():
+        raise ModelsMissingError(f"no {CARD_NAME} in {Path(folder).resolve()} (run python -m training export)")
+    try:
+        card = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ModelCardError(f"{path}: not JSON ({error})") from error
+    validate_card(card)
+    return card
+
+
+def write_card(card: dict, folder: str | Path) -> Path:
+    """Validate and write ``model_card.json`` into ``folder``."""
+    validate_card(card)
+    path = Path(folder) / CARD_NAME
+    path.write_text(json.dumps(card, indent=2, sort_keys=False) + "\n")
+    return path
+
+
+@dataclass(frozen=True)
+class InputScales:
+    """The card's per-channel divisors: ``imu`` 6, ``flow_px`` 2, ``shoulders_px`` 4, ``box_size_px`` 2."""
+
+    imu: np.ndarray
+    flow_px: np.ndarray
+    shoulders_px: np.ndarray
+    box_size_px: np.ndarray
+
+    @classmethod
+    def from_card(cls, card: dict) -> InputScales:
+        section = card["normalisation"]
+        return cls(**{name: np.asarray(section[name], np.float32) for name in _CHANNELS})
+
+
+def embedding_distance(imu_embedding: np.ndarray, visual_embeddings: np.ndarray) -> np.ndarray:
+    """The card's distance: ``imu_embedding`` [T, H] against ``visual_embeddings`` [..., T, H] → [...]."""
+    gap = visual_embeddings.astype(np.float64) - imu_embedding.astype(np.float64)
+    return np.sqrt((gap**2).sum(axis=-1).mean(axis=-1) + 1e-12)
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+class OnnxEncoders:
+    """The two encoder files on onnxruntime's CPU provider, over *normalised* float32 inputs."""
+
+    def __init__(self, imu_path: str | Path, visual_path: str | Path, threads: int = 1) -> None:
+        import onnxruntime as ort
+
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        providers = ["CPUExecutionProvider"]
+        self._imu = ort.InferenceSession(str(imu_path), options, providers=providers)
+        self._visual = ort.InferenceSession(str(visual_path), options, providers=providers)
+
+    def imu(self, imu: np.ndarray) -> np.ndarray:
+        """Normalised [B, 3 T, 6] → [B, T, H]."""
+        return self._imu.run(None, {"imu": np.ascontiguousarray(imu, np.float32)})[0]
+
+    def visual(self, flow: np.ndarray, shoulders: np.ndarray, box_size: np.ndarray) -> np.ndarray:
+        """Normalised [B, T, 2], [B, T, 4], [B, T, 2] → [B, T, H]."""
+        feeds = {"flow": flow, "shoulders": shoulders, "box_size": box_size}
+        return self._visual.run(None, {k: np.ascontiguousarray(v, np.float32) for k, v in feeds.items()})[0]
+
+
+class Encoders:
+    """The vehicle's encoders as the model card describes them: raw units in, embeddings and distances out.
+
+    Build with :meth:`load`. ``card`` is the validated card, ``precision`` "int8" or "fp32".
+    """
+
+    def __init__(self, card: dict, sessions: OnnxEncoders, precision: str, folder: Path) -> None:
+        self.card = card
+        self.sessions = sessions
+        self.precision = precision
+        self.folder = folder
+        self.scales = InputScales.from_card(card)
+        self.window_frames = int(card["window"]["frames"])
+        self.imu_samples = int(card["window"]["imu_samples"])
+
+    @classmethod
+    def load(cls, folder: str | Path | None = None, precision: str | None = None, threads: int = 1,
+             verify_checksums: bool = True) -> Encoders:
+        """Read the card in ``folder`` (default :func:`default_models_dir`) and open its ``precision`` files.
+
+        Raises:
+            ModelsMissingError: no card or a missing encoder file.
+            ModelCardError: an invalid card, an unknown precision, or a file whose sha256 differs from the card's.
+        """
+        folder = Path(folder) if folder is not None else default_models_dir()
+        card = read_card(folder)
+        precision = precision or card["default_precision"]
+        if precision not in PRECISIONS:
+            raise ModelCardError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+        paths = []
+        for encoder in ("imu_encoder", "visual_encoder"):
+            try:
+                path = folder / card["files"][encoder][precision]
+            except (KeyError, TypeError) as error:
+                raise ModelCardError(f"card names no {precision} file for {encoder}") from error
+            if not path.is_file():
+                raise ModelsMissingError(f"{path} named by the card is missing")
+            expected = card["files"].get("sha256", {}).get(path.name)
+            if verify_checksums and expected is not None and _sha256(path) != expected:
+                raise ModelCardError(f"{path.name}: sha256 differs from the card's (a file from another export?)")
+            paths.append(path)
+        return cls(card, OnnxEncoders(paths[0], paths[1], threads), precision, folder)
+
+    def embed_imu(self, imu: np.ndarray) -> np.ndarray:
+        """IMU windows [B, 450, 6] or [450, 6] (a in m/s², ω in rad/s) → embeddings [B, T, H] or [T, H]."""
+        batch = np.asarray(imu, np.float32)
+        single = batch.ndim == 2
+        batch = batch[None] if single else batch
+        if batch.shape[1:] != (self.imu_samples, 6):
+            raise ValueError(f"IMU window must be [B, {self.imu_samples}, 6], got {list(batch.shape)}")
+        embedded = self.sessions.imu(batch / self.scales.imu)
+        return embedded[0] if single else embedded
+
+    def embed_tracks(self, tracks: Sequence[TrackWindow]) -> np.ndarray:
+        """Each track's embedding, the mean over its superpixels: [N, T, H] (tracks without superpixels: NaN)."""
+        rows = [len(t.v) for t in tracks]
+        if not tracks:
+            return np.zeros((0, self.window_frames, int(self.card["encoder"]["hidden_size"])), np.float32)
+        owner = np.repeat(np.arange(len(tracks)), rows)
+        if owner.size == 0:
+            return np.full((len(tracks), self.window_frames, int(self.card["encoder"]["hidden_size"])), np.nan, np.float32)
+        flow = np.concatenate([t.v for t in tracks if len(t.v)])
+        shoulders = np.stack([t.k for t in tracks])[owner]
+        box_size = np.stack([t.b for t in tracks])[owner]
+        per_superpixel = self.sessions.visual(flow / self.scales.flow_px, shoulders / self.scales.shoulders_px,
+                                              box_size / self.scales.box_size_px)
+        sums = np.zeros((len(tracks), *per_superpixel.shape[1:]), np.float64)
+        np.add.at(sums, owner, per_superpixel)
+        counts = np.asarray(rows, np.float64)[:, None, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (sums / counts).astype(np.float32)
+
+    def distances(self, imu: np.ndarray, tracks: Sequence[TrackWindow]) -> dict[int, float]:
+        """Distance from one IMU window [450, 6] to every track that has superpixels: track id → distance."""
+        usable = [t for t in tracks if len(t.v)]
+        if not usable:
+            return {}
+        values = embedding_distance(self.embed_imu(imu), self.embed_tracks(usable))
+        return {t.track_id: float(d) for t, d in zip(usable, values)}
+
+    def describe(self) -> str:
+        """One line naming what was loaded, for logs."""
+        training = self.card["training"]
+        simulated = "simulated" if training.get("simulated") else "real"
+        return (f"{self.precision} encoders from {self.folder} (trained on {simulated} data, "
+                f"commit {training.get('commit')}, card created {self.card.get('created_utc', '?')})")

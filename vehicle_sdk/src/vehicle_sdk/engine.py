@@ -1,0 +1,182 @@
+"""The matching engine: per window and phone, distances to every candidate track, then a decision.
+
+At every stride, for every phone (one grant), the IMU window is embedded once and compared with
+every candidate track's visual window; the distances feed that phone's
+:class:`~vehicle_sdk.matching.SequentialEvidence`, which follows track identities across
+overlapping windows and says ``match``, ``uncertain`` or ``not_visible`` (the open-set rule: the
+rider may be out of view, so no pick is forced). A phone that barely moved gets
+``insufficient_motion`` by the one motion rule of ``phone_sdk.motion``.
+
+The engine is pure over arrays (features, IMU windows, encoders); the offline command and the live
+loop feed it (:mod:`vehicle_sdk.locate`, :mod:`vehicle_sdk.live`).
+
+The open-set parameters (τ, δ and the thresholds) are fitted on validation windows
+(:func:`fit_evidence_options`) and stored as ``matching.json`` beside the model card.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, replace
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from phone_sdk.motion import has_sufficient_motion
+
+from vehicle_sdk.encoders import Encoders
+from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow
+from vehicle_sdk.imu_window import ImuWindow
+from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence, WindowVerdict
+from vehicle_sdk.matching.calibration import LabelledWindow, fit, with_absent_copies
+from vehicle_sdk.results import WindowResult
+
+CALIBRATION_NAME = "matching.json"
+CALIBRATION_FORMAT = "rendezvous-matching/1"
+# Below this share of measured IMU samples a window says nothing about the phone (as in training).
+MIN_IMU_COVERAGE = 0.9
+
+
+@dataclass(frozen=True)
+class EngineOptions:
+    """Window and decision settings; :meth:`from_card` takes them from the model card.
+
+    Attributes:
+        window_frames: T, frames per window.
+        stride_frames: frames between window starts.
+        min_track_frames: sightings a track needs in a window to be a candidate.
+        low_motion_std_mps2: below this std of |a| (m/s²) a window is ``insufficient_motion``.
+        min_imu_coverage: share of measured IMU samples a window needs to be matched.
+        evidence: the sequential open-set decision's parameters.
+        calibrated: whether ``evidence`` was fitted on validation data (else defaults).
+    """
+
+    window_frames: int = 150
+    stride_frames: int = 20
+    min_track_frames: int = 30
+    low_motion_std_mps2: float = 0.02
+    min_imu_coverage: float = MIN_IMU_COVERAGE
+    evidence: EvidenceOptions = field(default_factory=EvidenceOptions)
+    calibrated: bool = False
+
+    @classmethod
+    def from_card(cls, card: dict, evidence: EvidenceOptions | None = None) -> EngineOptions:
+        window = card["window"]
+        return cls(
+            window_frames=int(window["frames"]),
+            stride_frames=int(window["stride_frames"]),
+            min_track_frames=int(window["min_track_frames"]),
+            low_motion_std_mps2=float(window["low_motion_std_mps2"]),
+            evidence=evidence or EvidenceOptions(),
+            calibrated=evidence is not None,
+        )
+
+    @classmethod
+    def for_models(cls, encoders: Encoders) -> EngineOptions:
+        """The card's settings with the calibration stored beside it, when there is one."""
+        return cls.from_card(encoders.card, read_calibration(encoders.folder))
+
+    def feature_options(self) -> FeatureOptions:
+        return FeatureOptions(window_frames=self.window_frames, stride_frames=self.stride_frames,
+                              min_track_frames=self.min_track_frames)
+
+
+def read_calibration(folder: str | Path) -> EvidenceOptions | None:
+    """The :class:`EvidenceOptions` in ``folder/matching.json``, or None when there is none."""
+    path = Path(folder) / CALIBRATION_NAME
+    if not path.is_file():
+        return None
+    document = json.loads(path.read_text())
+    if document.get("format") != CALIBRATION_FORMAT:
+        raise ValueError(f"{path}: not a {CALIBRATION_FORMAT} file")
+    return EvidenceOptions(**document["evidence"])
+
+
+def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mapping[str, object]) -> Path:
+    """Write ``matching.json`` (the fitted options and how they were fitted) into ``folder``."""
+    path = Path(folder) / CALIBRATION_NAME
+    document = {"format": CALIBRATION_FORMAT, "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "evidence": asdict(evidence), **meta}
+    path.write_text(json.dumps(document, indent=2) + "\n")
+    return path
+
+
+def fit_evidence_options(windows: Sequence[LabelledWindow], base: EvidenceOptions | None = None) -> tuple[EvidenceOptions, float]:
+    """τ and δ fitted on validation windows (each also shown without its carrier, as "rider not in view").
+
+    Returns the options (``base``'s forgetting and thresholds kept) and the fit's per-window NLL in nats.
+    """
+    calibration = fit(with_absent_copies(list(windows)))
+    options = replace(base or EvidenceOptions(), temperature=calibration.temperature,
+                      absent_distance=calibration.absent_distance)
+    return options, calibration.negative_log_likelihood
+
+
+def box_at(log: PerceptionLog, track_id: int, frame: int, scale_xy: tuple[float, float] = (1.0, 1.0)) -> tuple[float, float, float, float] | None:
+    """``(x, y, w, h)`` of ``track_id`` at ``frame`` (else at its last sighting before it), px times ``scale_xy``."""
+    rows = np.flatnonzero((log.track_id == track_id) & (log.track_frame <= frame))
+    if not len(rows):
+        return None
+    x0, y0, x1, y1 = (float(v) for v in log.track_xyxy_px[rows[np.argmax(log.track_frame[rows])]])
+    sx, sy = scale_xy
+    return (x0 * sx, y0 * sy, (x1 - x0) * sx, (y1 - y0) * sy)
+
+
+@dataclass(frozen=True)
+class Decided:
+    """One window's outcome for one phone: the results line and the verdict behind it (None without IMU)."""
+
+    result: WindowResult
+    verdict: WindowVerdict | None
+
+
+class MatchEngine:
+    """Decides, window after window, which track carries each phone. One evidence state per phone."""
+
+    def __init__(self, encoders: Encoders, options: EngineOptions | None = None) -> None:
+        self.encoders = encoders
+        self.options = options or EngineOptions.for_models(encoders)
+        self._evidence: dict[str, SequentialEvidence] = {}
+
+    def forget(self, device: str) -> None:
+        """Drop what was derived from a phone's IMU (its grant was revoked, expired or deleted)."""
+        self._evidence.pop(device, None)
+
+    def decide(
+        self,
+        device: str,
+        start_frame: int,
+        tracks: Sequence[TrackWindow],
+        imu: ImuWindow | None,
+        boxes: Mapping[int, tuple[float, float, float, float] | None] | None = None,
+    ) -> Decided:
+        """The decision for ``device`` in the window starting at ``start_frame``.
+
+        Args:
+            tracks: the window's candidate tracks (``vehicle_sdk.features.window_features``).
+            imu: the phone's IMU window over the same UTC interval, or None when none is held.
+            boxes: track id → box ``(x, y, w, h)`` px at the window's last frame, for the results line.
+
+        A window without IMU (or with under ``min_imu_coverage`` of it measured) adds no evidence and is
+        ``uncertain`` with no candidate: nothing is known about that phone there.
+        """
+        end_frame = start_frame + self.options.window_frames - 1
+        boxes = boxes or {}
+        if imu is None or imu.coverage < self.options.min_imu_coverage:
+            result = WindowResult(device, start_frame, end_frame, Decision.UNCERTAIN, None, None, 0.0, {})
+            return Decided(result, None)
+        # Candidates are the tracks window_features kept (min_track_frames, as in training) that have
+        # superpixels; Encoders.distances skips the others.
+        distances = self.encoders.distances(imu.samples, tracks)
+        moving = has_sufficient_motion(imu.samples[:, :3], self.options.low_motion_std_mps2)
+        evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
+        verdict = evidence.update(distances, sufficient_motion=moving)
+        nearest = min(distances, key=distances.__getitem__) if distances else None
+        # The results line names the nearest candidate (the paper's protocol scores it in every window);
+        # when the evidence has picked one it is the evidence's pick, which the confidence belongs to.
+        track = verdict.track_id if verdict.decision is Decision.MATCH else nearest
+        confidence = verdict.posteriors.get(track, 0.0) if track is not None else 0.0
+        result = WindowResult(device, start_frame, end_frame, verdict.decision, track,
+                              boxes.get(track) if track is not None else None, float(confidence), distances)
+        return Decided(result, verdict)

@@ -1,0 +1,162 @@
+"""``python -m vehicle_sdk evaluate FOLDER...``: score ``locate``'s results against each folder's truth.
+
+Scores with DESIGN.md's protocol (``vehicle_sdk.evaluation``): nearest-candidate accuracy per number of
+candidates, coverage and accuracy of ``match`` decisions, the false-match rate in windows where the
+carrier is out of view; beside them the calibration of confidences (expected calibration error) and the
+time from the carrier's first sighting to the first correct ``match``. With ``--fit-calibration DIR`` the
+folders are validation data: the open-set parameters are fitted on their distances and written to
+``DIR/matching.json`` (beside the model card), where ``locate`` and ``run`` read them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from vehicle_sdk.engine import fit_evidence_options, write_calibration
+from vehicle_sdk.evaluation import Score, format_table, score
+from vehicle_sdk.matching import Decision
+from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, reliability
+from vehicle_sdk.results import ResultsFormatError, WindowResult, read_results
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Per device, the carrier's track ids with the frames each covers (a re-entry gets a new id)."""
+
+    spans: dict[str, list[tuple[int, int, int]]]
+
+    @classmethod
+    def read(cls, folder: Path) -> Truth:
+        """From ``truth.json``: ``carrier_tracks`` when present, else ``carriers`` (one id, all frames)."""
+        document = json.loads((folder / "truth.json").read_text())
+        carriers = document.get("carriers")
+        if not isinstance(carriers, dict):
+            raise ValueError(f"{folder / 'truth.json'}: no 'carriers' object")
+        spans: dict[str, list[tuple[int, int, int]]] = {}
+        for device, track in carriers.items():
+            listed = document.get("carrier_tracks", {}).get(device)
+            if listed:
+                spans[device] = [(int(s["id"]), int(s["first_frame"]), int(s["last_frame"])) for s in listed]
+            else:
+                spans[device] = [(int(track), 0, 2**62)]
+        return cls(spans)
+
+    def carrier_in(self, result: WindowResult) -> int | None:
+        """The carrier's id in this window: the one among the candidates, else the one whose span overlaps most."""
+        spans = self.spans.get(result.device)
+        if not spans:
+            return None
+        for track, _, _ in spans:
+            if track in result.distances:
+                return track
+        overlap = [(min(last, result.window_end_frame) - max(first, result.window_start_frame), track)
+                   for track, first, last in spans]
+        return max(overlap)[1]
+
+    def first_sighting(self, device: str, candidates_from: Sequence[WindowResult]) -> int | None:
+        """First frame the carrier is a candidate of any window (its track's first frame in that window)."""
+        for result in candidates_from:
+            carrier = self.carrier_in(result)
+            if carrier in result.distances:
+                first = next(f for t, f, _ in self.spans[device] if t == carrier)
+                return max(first, result.window_start_frame)
+        return None
+
+
+def add_scores(total: Score, part: Score) -> None:
+    """Add ``part``'s counts into ``total``."""
+    for item in fields(Score):
+        value = getattr(part, item.name)
+        if isinstance(value, dict):
+            for key, count in value.items():
+                getattr(total, item.name)[key] += count
+        else:
+            setattr(total, item.name, getattr(total, item.name) + value)
+
+
+def score_folder(results: Iterable[WindowResult], truth: Truth) -> Score:
+    """:func:`vehicle_sdk.evaluation.score`, each window scored against the carrier id of that window."""
+    total = Score()
+    for result in results:
+        carrier = truth.carrier_in(result)
+        if carrier is not None:
+            add_scores(total, score([result], {result.device: carrier}))
+    return total
+
+
+def seconds_to_first_match(results: Sequence[WindowResult], truth: Truth, fps: float) -> dict[str, float | None]:
+    """Per device: from the carrier's first sighting to the end frame of the first correct ``match``, s."""
+    out: dict[str, float | None] = {}
+    for device in sorted({r.device for r in results} & set(truth.spans)):
+        mine = sorted((r for r in results if r.device == device), key=lambda r: r.window_start_frame)
+        seen = truth.first_sighting(device, mine)
+        hit = next((r for r in mine if r.decision is Decision.MATCH and r.track_id == truth.carrier_in(r)), None)
+        out[device] = None if seen is None or hit is None else (hit.window_end_frame - seen + 1) / fps
+    return out
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("evaluate", help="score locate's results against truth.json (DESIGN.md protocol)",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("folders", type=Path, nargs="+", help="recording folders with results and truth.json")
+    parser.add_argument("--results", default="results.jsonl", help="results file name inside each folder")
+    parser.add_argument("--fit-calibration", type=Path, default=None, metavar="MODELS_DIR",
+                        help="fit the open-set parameters on these folders; write MODELS_DIR/matching.json")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    total = Score()
+    confidences: list[float] = []
+    correct: list[bool] = []
+    labelled: list[LabelledWindow] = []
+    first_match: dict[str, float | None] = {}
+    skipped: list[str] = []
+    for folder in args.folders:
+        try:
+            results = read_results(folder / args.results)
+            truth = Truth.read(folder)
+            fps = float(json.loads((folder / "scene.json").read_text()).get("fps", 30.0))
+        except (OSError, ValueError, ResultsFormatError) as error:
+            skipped.append(f"{folder}: {error}")
+            continue
+        add_scores(total, score_folder(results, truth))
+        for device, seconds in seconds_to_first_match(results, truth, fps).items():
+            first_match[f"{folder.name}/{device}"] = seconds
+        for result in results:
+            carrier = truth.carrier_in(result)
+            if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
+                continue
+            visible = carrier in result.distances
+            labelled.append(LabelledWindow(result.distances, carrier if visible else None))
+            if visible and len(result.distances) >= 2:
+                confidences.append(result.confidence)
+                correct.append(result.track_id == carrier)
+    for line in skipped:
+        print(f"evaluate: skipped {line}", file=sys.stderr)
+    table = reliability(confidences, correct) if confidences else []
+    summary = total.as_dict()
+    summary["expected_calibration_error"] = expected_calibration_error(table) if table else None
+    summary["seconds_to_first_correct_match"] = first_match
+    summary["folders"] = len(args.folders) - len(skipped)
+    if args.fit_calibration is not None:
+        if not labelled:
+            print("evaluate: no window with candidates to calibrate on", file=sys.stderr)
+            return 2
+        evidence, nll = fit_evidence_options(labelled)
+        path = write_calibration(args.fit_calibration, evidence, {
+            "fitted_on": [str(f) for f in args.folders], "windows": len(labelled), "nll_nats_per_window": nll})
+        summary["calibration"] = {"path": str(path), "temperature": evidence.temperature,
+                                  "absent_distance": evidence.absent_distance, "windows": len(labelled)}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_table({"this model": total}))
+        print(json.dumps({k: v for k, v in summary.items() if k not in ("accuracy", "windows")}, indent=2))
+    return 0 if summary["folders"] else 2
