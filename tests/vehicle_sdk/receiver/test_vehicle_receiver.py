@@ -99,6 +99,8 @@ def test_late_follower_gets_grant_history_live_batches_clock_and_sends_signed_re
     for first in range(50, 200, 10):
         phone.send(first)
     caplog.set_level(logging.WARNING, logger="vehicle_sdk.receiver")
+    # Batches of a grant this vehicle does not hold are not even delivered to it.
+    phone.session.put(imu_key(RIDE, bytes(16)), grant.batch(0))
     phone.session.put(imu_key(RIDE, grant.grant_id), b"\xff garbage")
     phone.session.put(imu_key(RIDE, grant.grant_id), bytes(MAX_MESSAGE_BYTES + 10))
     phone.send(200)

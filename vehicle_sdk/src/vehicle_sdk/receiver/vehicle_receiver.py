@@ -1,7 +1,8 @@
 """``VehicleReceiver``: the thin Zenoh adapter around :class:`ReceiverCore`.
 
 It owns one Zenoh session and the vehicle's keys. For every ride it follows it subscribes to the
-ride's grants, sealed batches and phone liveliness, declares the vehicle's own liveliness token,
+ride's grants and phone liveliness, and to the sealed batches of each grant it holds (so Zenoh never
+even delivers the batches of grants to other vehicles), declares the vehicle's own liveliness token,
 fetches grants and batch history a late start missed, probes the phone's clock, enforces retention,
 and publishes signed MatchResults. Everything a peer sends goes through the core's checks; nothing a
 peer sends can stop it.
@@ -109,6 +110,8 @@ class _RideHandles:
     match_publisher: object
     # Grant hex of each phone whose liveliness token is up -> True; gone -> UTC ns it left.
     presence: dict[str, bool | int] = field(default_factory=dict)
+    # Grant hex -> the subscriber to that grant's batches (held grants only).
+    batch_subscribers: dict[str, object] = field(default_factory=dict)
 
 
 class VehicleReceiver:
@@ -166,7 +169,6 @@ class VehicleReceiver:
             session = self._session
             subscribers = [
                 session.declare_subscriber(ride_wildcard(ride_id, "grant"), self._on_grant_sample),
-                session.declare_subscriber(ride_wildcard(ride_id, "imu"), self._on_imu_sample),
             ]
             handles = _RideHandles(
                 subscribers=subscribers,
@@ -192,7 +194,7 @@ class VehicleReceiver:
 
     def _undeclare(self, ride_id: str) -> None:
         handles = self._rides.pop(ride_id)
-        for entity in (*handles.subscribers, handles.token, handles.match_publisher):
+        for entity in (*handles.subscribers, *handles.batch_subscribers.values(), handles.token, handles.match_publisher):
             entity.undeclare()
 
     # -- Zenoh callbacks (Zenoh's threads: no blocking, no gets) ---------------------------------
@@ -292,11 +294,28 @@ class VehicleReceiver:
                 self._tasks.put(("history", ride_id, grant_hex))
             elif not self.core.is_known(ride_id, grant_hex):
                 self._query(grant_key(ride_id, bytes.fromhex(grant_hex)), self._consent)
+        elif kind == "unsubscribe":
+            with self._lock:
+                subscriber = self._rides[ride_id].batch_subscribers.pop(grant_hex, None)
+            if subscriber is not None:
+                subscriber.undeclare()
         elif kind == "history":
+            # Subscribe first, then ask for the history: nothing published in between is missed.
+            self._subscribe_batches(ride_id, grant_hex)
             self._query(
                 imu_key(ride_id, bytes.fromhex(grant_hex)),
                 lambda key, payload: self._imu(key, payload, from_history=True),
             )
+
+    def _subscribe_batches(self, ride_id: str, grant_hex: str) -> None:
+        if not any(grant.grant_id.hex() == grant_hex for grant in self.core.grants(ride_id)):
+            return
+        with self._lock:
+            handles = self._rides[ride_id]
+            if grant_hex not in handles.batch_subscribers:
+                handles.batch_subscribers[grant_hex] = self._session.declare_subscriber(
+                    imu_key(ride_id, bytes.fromhex(grant_hex)), self._on_imu_sample
+                )
 
     def _query(self, key: str, handle: Callable[[str, zenoh.ZBytes], None], payload: bytes | None = None) -> None:
         # No consolidation: the history queryable answers one reply per batch on the same key, and
@@ -330,6 +349,7 @@ class VehicleReceiver:
         LOGGER.info('{"event": "deleted", "ride_id": "%s", "grant": "%s", "reason": "%s"}', ride_id, grant_id.hex(), reason.value)
         if self._recorder is not None:
             self._recorder.delete(ride_id, grant_id)
+        self._tasks.put(("unsubscribe", ride_id, grant_id.hex()))
         _call_app(self.options.on_deleted, ride_id, grant_id, reason)
 
     # -- what the matcher and the app use -----------------------------------------------------
