@@ -31,12 +31,13 @@ class Tracker(Protocol):
 
 @dataclass(frozen=True)
 class ByteTrackOptions:
-    """ByteTrack settings; thresholds suit the default SSDLite detector's confidences (see docs/perception.md)."""
+    """ByteTrack settings; the thresholds suit the default SSDLite detector's low confidences on small or
+    partly hidden people (chosen on the real clips, see docs/perception.md)."""
 
     frame_rate: float = 30.0
     lost_track_buffer_frames: int = 30
-    track_activation_threshold: float = 0.45
-    high_confidence_threshold: float = 0.45
+    track_activation_threshold: float = 0.25
+    high_confidence_threshold: float = 0.25
     minimum_consecutive_frames: int = 2
     minimum_iou: float = 0.1
 

@@ -59,7 +59,8 @@ class SsdLiteOptions:
     """Settings of :class:`SsdLiteDetector`.
 
     Attributes:
-        min_confidence: detections below this are dropped (ByteTrack still sees everything above it).
+        min_confidence: detections below this are dropped. 0.15 was chosen on the real clips: against 0.3 it
+            raised tracked recall by 0.05–0.27 with precision still 0.92–1.0 (docs/perception.md).
         tiles: 1 runs the whole frame; 2 also runs the left and right 60 % of the frame, for small people
             (3 runs of the network per frame).
         nms_iou: IoU above which overlapping boxes (from tiles) are merged.
@@ -67,7 +68,7 @@ class SsdLiteOptions:
         model_path: an ONNX file to use instead of the cached conversion.
     """
 
-    min_confidence: float = 0.3
+    min_confidence: float = 0.15
     tiles: int = 1
     nms_iou: float = 0.5
     threads: int = 1
