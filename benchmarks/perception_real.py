@@ -29,7 +29,7 @@ from vehicle_sdk.perception.pipeline import FrameResult, FrontEnd, FrontEndOptio
 from vehicle_sdk.perception.shoulders import create_shoulder_estimator  # noqa: E402
 from vehicle_sdk.perception.sources import VideoFileSource  # noqa: E402
 from vehicle_sdk.perception.trackers import create_tracker  # noqa: E402
-from vehicle_sdk.perception.types import Detections, Frame  # noqa: E402
+from vehicle_sdk.perception.types import Frame  # noqa: E402
 
 CLIPS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real_video" / "intel_sample_videos"
 MAX_FRAMES = 300  # the one long clip (1394 frames at 10 fps) is cut here
