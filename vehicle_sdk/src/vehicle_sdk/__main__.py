@@ -12,6 +12,7 @@ COMMAND_MODULES = (
     "vehicle_sdk.perception.features_command",
     "vehicle_sdk.locate",
     "vehicle_sdk.evaluate_command",
+    "vehicle_sdk.run_command",
 )
 
 

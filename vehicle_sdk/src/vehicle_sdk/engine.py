@@ -27,7 +27,7 @@ from phone_sdk.motion import has_sufficient_motion
 
 from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow
-from vehicle_sdk.imu_window import ImuWindow
+from vehicle_sdk.imu_window import WINDOW_SAMPLES, ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence, WindowVerdict
 from vehicle_sdk.matching.calibration import LabelledWindow, fit, with_absent_copies
 from vehicle_sdk.results import WindowResult
@@ -132,11 +132,18 @@ class Decided:
 
 
 class MatchEngine:
-    """Decides, window after window, which track carries each phone. One evidence state per phone."""
+    """Decides, window after window, which track carries each phone. One evidence state per phone.
 
-    def __init__(self, encoders: Encoders, options: EngineOptions | None = None) -> None:
+    ``encoders`` None (no exported models) keeps every other part running and makes every window
+    ``uncertain`` with no distances: nothing is claimed that no model measured.
+    """
+
+    def __init__(self, encoders: Encoders | None, options: EngineOptions | None = None) -> None:
         self.encoders = encoders
-        self.options = options or EngineOptions.for_models(encoders)
+        if options is None:
+            options = EngineOptions.for_models(encoders) if encoders is not None else EngineOptions()
+        self.options = options
+        self.imu_samples = encoders.imu_samples if encoders is not None else WINDOW_SAMPLES
         self._evidence: dict[str, SequentialEvidence] = {}
 
     def forget(self, device: str) -> None:
@@ -159,11 +166,12 @@ class MatchEngine:
             boxes: track id → box ``(x, y, w, h)`` px at the window's last frame, for the results line.
 
         A window without IMU (or with under ``min_imu_coverage`` of it measured) adds no evidence and is
-        ``uncertain`` with no candidate: nothing is known about that phone there.
+        ``uncertain`` with no candidate: nothing is known about that phone there. So is every window
+        when the engine has no encoders.
         """
         end_frame = start_frame + self.options.window_frames - 1
         boxes = boxes or {}
-        if imu is None or imu.coverage < self.options.min_imu_coverage:
+        if self.encoders is None or imu is None or imu.coverage < self.options.min_imu_coverage:
             result = WindowResult(device, start_frame, end_frame, Decision.UNCERTAIN, None, None, 0.0, {})
             return Decided(result, None)
         # Candidates are the tracks window_features kept (min_track_frames, as in training) that have

@@ -74,7 +74,7 @@ def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> lis
     scale = (recording.scene.width_px / width, recording.scene.height_px / height)
     series = {path.stem: process_csv(path) for path in sorted((recording.path / "imu").glob("*.csv"))}
     results: list[WindowResult] = []
-    samples = engine.encoders.imu_samples
+    samples = engine.imu_samples
     for start in window_starts(log.frame_count, feature_options):
         tracks = window_features(log, start, feature_options)
         end = start + options.window_frames - 1
