@@ -131,3 +131,26 @@ def test_reading_a_foreign_npz_raises(tmp_path: Path) -> None:
     np.savez(tmp_path / "x.npz", meta=np.array('{"format": "other"}'))
     with pytest.raises(ValueError):
         read_feature_cache(tmp_path / "x.npz")
+
+
+def test_a_log_built_from_recent_frames_gives_the_same_windows_and_forgetting_frees_rows() -> None:
+    full = _log(40, {1: [f for f in range(40) if f % 7], 2: list(range(10, 40))}, {1: [0, 1], 2: [3]})
+    builder = PerceptionLogBuilder(full.size_px)
+    for f in range(40):
+        rows = full.track_frame == f
+        sp = full.superpixel_frame == f
+        builder.add_frame(full.frame_utc_ns[f], full.track_id[rows], full.track_xyxy_px[rows], full.track_shoulders_px[rows],
+                          full.superpixel_track_id[sp], full.superpixel_id[sp], full.superpixel_flow_px[sp])
+    start = 25
+    first = start - OPTIONS.max_gap_frames - 1
+    builder.forget_before(first)
+    recent = builder.build(first)
+    assert recent.frame_count == 40 and recent.track_frame.min() == first
+    got_windows, want_windows = window_features(recent, start, OPTIONS), window_features(full, start, OPTIONS)
+    assert len(got_windows) == len(want_windows) == 2
+    for got, want in zip(got_windows, want_windows):
+        assert got.track_id == want.track_id
+        np.testing.assert_array_equal(got.b, want.b)
+        np.testing.assert_array_equal(got.k, want.k)
+        np.testing.assert_array_equal(got.v, want.v)
+    assert len(builder.build().track_frame) == len(recent.track_frame)

@@ -88,13 +88,26 @@ class PerceptionLog:
 
 
 class PerceptionLogBuilder:
-    """Collects per-frame outputs of the front end into a :class:`PerceptionLog`."""
+    """Collects per-frame outputs of the front end into a :class:`PerceptionLog`.
+
+    A live vehicle runs for hours: :meth:`forget_before` drops the rows of old frames (their UTC stamps,
+    8 bytes a frame, are kept so frame numbers stay those of the whole run), and ``build(first_frame)``
+    assembles only recent frames, so each window costs the same however long the run.
+    """
 
     def __init__(self, size_px: tuple[int, int]) -> None:
         self.size_px = size_px
         self._utc_ns: list[int] = []
         self._tracks: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
         self._superpixels: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._first_kept = 0
+
+    def forget_before(self, frame: int) -> None:
+        """Drop the track and superpixel rows of frames before ``frame``."""
+        drop = max(0, min(frame, len(self._utc_ns)) - self._first_kept)
+        del self._tracks[:drop]
+        del self._superpixels[:drop]
+        self._first_kept += drop
 
     def add_frame(
         self,
@@ -116,7 +129,15 @@ class PerceptionLogBuilder:
         )
         return frame
 
-    def build(self) -> PerceptionLog:
+    def build(self, first_frame: int = 0) -> PerceptionLog:
+        """The log of every frame so far, with rows from ``first_frame`` on (and none that were forgotten).
+
+        Windows starting at ``first_frame + max_gap_frames + 1`` or later come out exactly as from the
+        whole log.
+        """
+        skip = max(0, first_frame - self._first_kept)
+        tracks, superpixels = self._tracks[skip:], self._superpixels[skip:]
+
         def stack(rows: list, column: int, shape: tuple[int, ...], dtype: type) -> np.ndarray:
             parts = [np.asarray(r[column], dtype).reshape((-1, *shape)) for r in rows]
             return np.concatenate(parts) if parts else np.zeros((0, *shape), dtype)
@@ -128,14 +149,14 @@ class PerceptionLogBuilder:
         return PerceptionLog(
             frame_utc_ns=np.array(self._utc_ns, np.int64),
             size_px=self.size_px,
-            track_frame=frames(self._tracks),
-            track_id=stack(self._tracks, 1, (), np.int64),
-            track_xyxy_px=stack(self._tracks, 2, (4,), np.float32),
-            track_shoulders_px=stack(self._tracks, 3, (2, 3), np.float32),
-            superpixel_frame=frames(self._superpixels),
-            superpixel_track_id=stack(self._superpixels, 1, (), np.int64),
-            superpixel_id=stack(self._superpixels, 2, (), np.int64),
-            superpixel_flow_px=stack(self._superpixels, 3, (2,), np.float32),
+            track_frame=frames(tracks),
+            track_id=stack(tracks, 1, (), np.int64),
+            track_xyxy_px=stack(tracks, 2, (4,), np.float32),
+            track_shoulders_px=stack(tracks, 3, (2, 3), np.float32),
+            superpixel_frame=frames(superpixels),
+            superpixel_track_id=stack(superpixels, 1, (), np.int64),
+            superpixel_id=stack(superpixels, 2, (), np.int64),
+            superpixel_flow_px=stack(superpixels, 3, (2,), np.float32),
         )
 
 

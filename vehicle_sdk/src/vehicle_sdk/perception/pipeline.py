@@ -183,9 +183,13 @@ class FrontEnd:
         self._shoulder_offsets = {t: o for t, o in self._shoulder_offsets.items() if t in live}
         return tracks.with_shoulders(shoulders)
 
-    def log(self) -> PerceptionLog:
-        """Everything processed so far, as a :class:`PerceptionLog`."""
-        return self._log.build()
+    def log(self, first_frame: int = 0) -> PerceptionLog:
+        """Everything processed so far, as a :class:`PerceptionLog` (rows from ``first_frame`` on)."""
+        return self._log.build(first_frame)
+
+    def forget_before(self, frame: int) -> None:
+        """Free the logged rows of frames before ``frame`` (a live vehicle, once their windows are done)."""
+        self._log.forget_before(frame)
 
     def close(self) -> None:
         self.tracker.reset()
