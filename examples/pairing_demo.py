@@ -212,11 +212,13 @@ def _summarise(out: Path, scene: Path, rider: str, rider_track: int, truth: Trut
     counts = {d.value: sum(r.decision is d for r in results) for d in Decision}
     say("\nsummary (SIMULATED scene):")
     say(f"  windows decided: {len(results)}  " + ", ".join(f"{k}: {v}" for k, v in counts.items()))
-    say(f"  match decisions naming the rider: {score.correct_match_decisions} of {score.match_decisions}; "
-        f"match while the rider was out of view: {score.false_matches_when_absent} of {score.carrier_absent_windows} windows")
-    say(f"  nearest candidate was the rider in {sum(score.correct.values())} of {sum(score.eligible.values())} "
-        "windows with the rider among 2 or more people")
-    say(f"  rider in view to first correct match: {'never, in this run' if first is None else f'{first:.1f} s'}")
+    if usable:
+        say(f"  match decisions naming the rider: {score.correct_match_decisions} of {score.match_decisions}; "
+            f"match while the rider was out of view: {score.false_matches_when_absent} of "
+            f"{score.carrier_absent_windows} windows")
+        say(f"  nearest candidate was the rider in {sum(score.correct.values())} of {sum(score.eligible.values())} "
+            "windows with the rider among 2 or more people")
+        say(f"  rider in view to first correct match: {'never, in this run' if first is None else f'{first:.1f} s'}")
     say(f"  {models_line}")
     if not usable:
         say("  no matching happened (no models): the phones, Zenoh, consent, receiver and perception ran end to end.")

@@ -1,0 +1,131 @@
+"""How a rider app embeds the phone SDK: booking in, consent screen, sensor loop, three callbacks.
+
+The booking backend hands the app the ride id and the chosen vehicle's public key (out of band). The
+rider's consent screen picks what to share (acceleration, rotation rate) and for how long. From then
+on the app pushes Core Motion samples as they arrive, and hears back:
+
+- "the vehicle has found you": a MATCH decision signed by that vehicle (verified by the SDK);
+- "move your phone a little": the last 5 s moved too little to be matched (the paper's rule);
+- "sharing stopped": the rider cancelled (the grant is revoked, the vehicle deletes what it holds).
+
+Runnable: the sensor loop is fed from a Core-Motion-style recording in real time, standing in for
+CMMotionManager on a phone; everything else is what an app would call.
+
+    python examples/rider_app/rider_app.py --ride RIDE --vehicle-key rdzv-vehicle-v1:... \\
+        --connect tcp/127.0.0.1:7447 --recording scene/imu/phone0.csv [--share-minutes 10] [--cancel-after 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from phone_sdk.motion import MotionStatus
+from phone_sdk.recording import read_recording_csv
+from phone_sdk.sender import PhoneSender, PhoneSenderOptions
+from rendezvous.v1 import match_pb2
+
+
+@dataclass(frozen=True)
+class Booking:
+    """What the booking backend gives the app once a vehicle is assigned."""
+
+    ride_id: str
+    vehicle_key: str
+
+
+@dataclass(frozen=True)
+class ConsentChoice:
+    """What the rider chose on the consent screen."""
+
+    fields: tuple[str, ...] = ("acceleration", "rotation_rate")
+    minutes: float = 10.0
+
+
+class ConsoleScreen:
+    """The app's screen, as printed lines (a real app shows banners and haptics)."""
+
+    def vehicle_found(self, result: match_pb2.MatchResult) -> None:
+        print(f"APP: the vehicle has found you (confidence {result.confidence:.2f})", flush=True)
+
+    def move_phone(self, status: MotionStatus) -> None:
+        print(f"APP: move your phone a little (motion {status.acceleration_std_mps2:.3f} m/s²)", flush=True)
+
+    def motion_ok(self, status: MotionStatus) -> None:
+        print("APP: motion is fine again", flush=True)
+
+    def sharing_stopped(self) -> None:
+        print("APP: sharing stopped; the vehicle deletes your motion data", flush=True)
+
+
+class RiderApp:
+    """Owns the phone SDK's sender for one ride. Use as a context manager."""
+
+    def __init__(self, booking: Booking, consent: ConsentChoice, screen: ConsoleScreen,
+                 connect: tuple[str, ...] = (), listen: tuple[str, ...] = ()) -> None:
+        self.screen = screen
+        self.found = False
+        self.sender = PhoneSender(PhoneSenderOptions(
+            ride_id=booking.ride_id, vehicle_key=booking.vehicle_key, fields=consent.fields,
+            validity_minutes=consent.minutes, connect_endpoints=connect, listen_endpoints=listen,
+            on_match=self._on_match, on_motion=self._on_motion))
+
+    def _on_match(self, result: match_pb2.MatchResult) -> None:
+        # Only the first MATCH is announced: later windows keep confirming it.
+        if result.decision == match_pb2.DECISION_MATCH and not self.found:
+            self.found = True
+            self.screen.vehicle_found(result)
+
+    def _on_motion(self, status: MotionStatus) -> None:
+        (self.screen.motion_ok if status.sufficient else self.screen.move_phone)(status)
+
+    def on_core_motion(self, seconds_since_boot, user_acceleration_g, rotation_rate_radps) -> None:
+        """CMMotionManager's handler: pass the samples on, stamped on arrival by the SDK."""
+        self.sender.push_core_motion(seconds_since_boot, user_acceleration_g, rotation_rate_radps)
+
+    def cancel(self) -> None:
+        """The rider tapped "stop sharing"."""
+        self.sender.revoke()
+        self.screen.sharing_stopped()
+
+    def __enter__(self) -> RiderApp:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.sender.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--ride", required=True, help="ride id from the booking")
+    parser.add_argument("--vehicle-key", required=True, help="the vehicle's public key from the booking")
+    parser.add_argument("--connect", action="append", default=[], help="Zenoh endpoint (repeatable)")
+    parser.add_argument("--recording", type=Path, required=True, help="Core-Motion-style CSV standing in for the sensors")
+    parser.add_argument("--share-minutes", type=float, default=10.0, help="consent duration chosen by the rider")
+    parser.add_argument("--share", default="acceleration,rotation_rate", help="fields chosen by the rider")
+    parser.add_argument("--cancel-after", type=float, default=None, help="rider stops sharing after S seconds")
+    args = parser.parse_args(argv)
+    recording = read_recording_csv(args.recording)
+    consent = ConsentChoice(tuple(f for f in args.share.split(",") if f), args.share_minutes)
+    with RiderApp(Booking(args.ride, args.vehicle_key), consent, ConsoleScreen(), tuple(args.connect)) as app:
+        print(f"APP: sharing {', '.join(consent.fields)} with the vehicle for {consent.minutes:g} min", flush=True)
+        started = time.monotonic()
+        since_boot = recording.seconds_since_boot
+        for start in range(0, len(since_boot), 10):
+            if args.cancel_after is not None and time.monotonic() - started >= args.cancel_after:
+                app.cancel()
+                break
+            rows = slice(start, start + 10)
+            delay = (since_boot[min(start + 10, len(since_boot)) - 1] - since_boot[0]) - (time.monotonic() - started)
+            if delay > 0:
+                time.sleep(delay)
+            # A phone delivers samples stamped on its own boot clock, now: keep the recording's spacing.
+            app.on_core_motion(since_boot[rows], recording.user_acceleration_g[rows], recording.rotation_rate_radps[rows])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
