@@ -1,0 +1,53 @@
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+FOLDER = Path(__file__).resolve().parents[2] / "examples" / "dashcam"
+SERVICE = FOLDER / "dashcam_service.py"
+
+
+def _run(*args, timeout=120):
+    return subprocess.run([sys.executable, str(SERVICE), *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_the_shipped_config_maps_onto_the_run_command():
+    done = _run("--config", str(FOLDER / "dashcam.json"), "--print-args")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("python -m vehicle_sdk run --keys /var/lib/rendezvous/vehicle.keys --ride ")
+    assert "--camera 0" in done.stdout and "--detect-every 3" in done.stdout
+
+
+def test_unknown_config_keys_are_refused(tmp_path):
+    config = tmp_path / "bad.json"
+    config.write_text(json.dumps({"keys": "k", "rides": ["r"], "camra": "0"}))
+    done = _run("--config", str(config))
+    assert done.returncode == 2 and "camra" in done.stderr
+
+
+def test_the_systemd_unit_starts_the_service_with_its_config():
+    unit = (FOLDER / "rendezvous-dashcam.service").read_text()
+    assert "dashcam_service.py --config /etc/rendezvous/dashcam.json" in unit and "Restart=on-failure" in unit
+
+
+@pytest.mark.slow
+def test_the_service_runs_the_live_command_on_a_recording(tmp_path):
+    scene = tmp_path / "scene"
+    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "2", "--people", "2", "--seconds", "3",
+                    "--out", str(scene)], check=True, capture_output=True)
+    keys = tmp_path / "vehicle.keys"
+    subprocess.run([sys.executable, "-m", "vehicle_sdk", "keygen", "--vehicle-id", "dashcam-test", "--out", str(keys)],
+                   check=True, capture_output=True)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    config = tmp_path / "dashcam.json"
+    config.write_text(json.dumps({"keys": str(keys), "rides": ["ride-x"], "listen": [f"tcp/127.0.0.1:{port}"],
+                                  "recording": str(scene), "allow_missing_models": True, "models": str(tmp_path / "none")}))
+    done = _run("--config", str(config))
+    assert done.returncode == 0, done.stdout + done.stderr
+    events = [json.loads(line)["event"] for line in done.stdout.splitlines() if line.startswith("{")]
+    assert events[:2] == ["models", "listening"] and events[-1] == "done"
