@@ -96,3 +96,18 @@ def test_superpixels_squeezed_out_of_a_shrinking_box_die_and_are_reidentified_wh
     assert len(died) >= 4
     assert len(died & seen[-1]) >= 2  # came back under their old identities
     assert len(seen[-1]) >= 16
+
+
+def test_a_track_whose_box_jumps_away_after_a_missed_frame_is_reseeded_with_new_identities() -> None:
+    """Seen on simulated scenes: an id swap between tiny boxes moves a track across the frame, so no
+    superpixel of the old grid lands on the new one; the track must go on, not crash."""
+    frames, boxes = moving_block_frames(4, velocity_px=(0, 0))
+    tsp = TemporalSuperpixels()
+    tsp.update(0, frames[0], Detections(np.float32([[10, 10, 20, 34]]), [0.9], [5]), None)
+    jumped = Detections(np.float32([[150, 60, 162, 88]]), [0.9], [5])
+    out = tsp.update(2, frames[2], jumped, None)
+    labels = out.labels[5]
+    assert (labels >= 0).all()
+    assert labels.min() >= 1, "identities are fresh, not reused from the lost grid"
+    after = tsp.update(3, frames[3], jumped, np.zeros((*frames[3].shape[:2], 2), np.float32))
+    assert (after.track_id == 5).all() and len(after.track_id) > 0

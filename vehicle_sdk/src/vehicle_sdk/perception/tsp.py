@@ -153,6 +153,11 @@ class TemporalSuperpixels:
                     self._advance(state, lab, xyxy, frame_index, flow)
                 else:
                     self._advance(state, lab, xyxy, frame_index, None)
+                if not state.identity:
+                    # Every superpixel slid off the grid (a box that jumped, often an identity swap
+                    # between tiny boxes): seed afresh with new identities, keeping the dead for
+                    # re-identification.
+                    state = self._start(lab, xyxy, frame_index, state)
             self._states[track] = state
             labels_out[track] = np.asarray(state.identity, np.int32)[state.labels]
         for track in [t for t, s in self._states.items() if frame_index - s.frame > self.options.max_unseen_frames]:
@@ -164,7 +169,8 @@ class TemporalSuperpixels:
             labels_out,
         )
 
-    def _start(self, lab: np.ndarray, xyxy: np.ndarray, frame_index: int) -> _TrackState:
+    def _start(self, lab: np.ndarray, xyxy: np.ndarray, frame_index: int, previous: _TrackState | None = None) -> _TrackState:
+        """Seed a track's superpixels on a regular grid; after ``previous`` they get fresh identities."""
         width, height = self.options.crop_px
         columns = max(1, int(round(np.sqrt(self.options.superpixels * width / height))))
         rows = max(1, int(np.ceil(self.options.superpixels / columns)))
@@ -173,14 +179,16 @@ class TemporalSuperpixels:
         centroid_xy = np.array([(x, y) for y in ys for x in xs], np.float32)
         seeds = np.clip(centroid_xy.astype(int), 0, [width - 1, height - 1])
         centroid_lab = lab[seeds[:, 1], seeds[:, 0]].copy()
+        first = previous.next_identity if previous is not None else 0
         state = _TrackState(
             labels=np.full((height, width), -1, np.int32),
             xyxy_px=np.asarray(xyxy, np.float32).copy(),
-            identity=list(range(len(centroid_xy))),
+            identity=list(range(first, first + len(centroid_xy))),
             centroid_xy=centroid_xy,
             centroid_lab=centroid_lab,
             frame=frame_index,
-            next_identity=len(centroid_xy),
+            next_identity=first + len(centroid_xy),
+            graveyard=list(previous.graveyard) if previous is not None else [],
         )
         self._refine(state, lab, self.options.initial_iterations, None, None)
         return state
