@@ -8,6 +8,7 @@ from vehicle_sdk.engine import (
     box_at,
     fit_evidence_options,
     read_calibration,
+    replay,
     write_calibration,
 )
 from vehicle_sdk.features import PerceptionLogBuilder, TrackWindow
@@ -137,3 +138,16 @@ def test_box_at_takes_the_last_sighting_and_scales():
     log = builder.build()
     assert box_at(log, 4, 1, (2.0, 1.0)) == pytest.approx((20, 10, 20, 20))
     assert box_at(log, 5, 1) is None
+
+
+def test_replay_decides_stored_distances_again_and_can_hide_the_rider():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.3, 2: 1.4}
+    engine = MatchEngine(encoders, EngineOptions(evidence=EvidenceOptions(temperature=10.0, absent_distance=1.0)))
+    stored = [engine.decide("rider", 20 * w, [_track(1), _track(2)], _imu()).result for w in range(5)]
+    assert all(r.decision is not Decision.MATCH for r in stored)  # τ = 10: never sure
+    again = replay(stored, OPTIONS.evidence)
+    assert again[-1].decision is Decision.MATCH and again[-1].track_id == 1
+    hidden = replay(stored, OPTIONS.evidence, {"rider": [1]})
+    assert all(r.decision is not Decision.MATCH and 1 not in r.distances for r in hidden)
+    assert hidden[-1].decision is Decision.NOT_VISIBLE

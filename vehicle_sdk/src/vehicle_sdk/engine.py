@@ -179,12 +179,44 @@ class MatchEngine:
         distances = self.encoders.distances(imu.samples, tracks)
         moving = has_sufficient_motion(imu.samples[:, :3], self.options.low_motion_std_mps2)
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
-        verdict = evidence.update(distances, sufficient_motion=moving)
-        nearest = min(distances, key=distances.__getitem__) if distances else None
-        # The results line names the nearest candidate (the paper's protocol scores it in every window);
-        # when the evidence has picked one it is the evidence's pick, which the confidence belongs to.
-        track = verdict.track_id if verdict.decision is Decision.MATCH else nearest
-        confidence = verdict.posteriors.get(track, 0.0) if track is not None else 0.0
-        result = WindowResult(device, start_frame, end_frame, verdict.decision, track,
-                              boxes.get(track) if track is not None else None, float(confidence), distances)
-        return Decided(result, verdict)
+        return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes)
+
+
+def _decided(evidence: SequentialEvidence, device: str, start_frame: int, end_frame: int,
+             distances: Mapping[int, float], moving: bool,
+             boxes: Mapping[int, tuple[float, float, float, float] | None]) -> Decided:
+    verdict = evidence.update(distances, sufficient_motion=moving)
+    nearest = min(distances, key=distances.__getitem__) if distances else None
+    # The results line names the nearest candidate (the paper's protocol scores it in every window);
+    # when the evidence has picked one it is the evidence's pick, which the confidence belongs to.
+    track = verdict.track_id if verdict.decision is Decision.MATCH else nearest
+    confidence = verdict.posteriors.get(track, 0.0) if track is not None else 0.0
+    result = WindowResult(device, start_frame, end_frame, verdict.decision, track,
+                          boxes.get(track) if track is not None else None, float(confidence), dict(distances))
+    return Decided(result, verdict)
+
+
+def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
+           drop_tracks: Mapping[str, Sequence[int]] | None = None) -> list[WindowResult]:
+    """Decide stored results again from their distances with other evidence options (pure, no encoders).
+
+    Each device's windows are replayed in time order with fresh evidence, as the engine would have
+    decided them; ``insufficient_motion`` windows stay so. ``drop_tracks`` (device → track ids) removes
+    those candidates from every window first: the camera's view without that person (rider absent).
+    Windows without distances stay as they were (no IMU). A line keeps its stored box only when it
+    names the same track as before (results hold one box per window).
+    """
+    states: dict[str, SequentialEvidence] = {}
+    out = []
+    for result in sorted(results, key=lambda r: (r.window_start_frame, r.device)):
+        dropped = set((drop_tracks or {}).get(result.device, ()))
+        distances = {t: d for t, d in result.distances.items() if t not in dropped}
+        if not result.distances:
+            out.append(result)
+            continue
+        state = states.setdefault(result.device, SequentialEvidence(evidence))
+        moving = result.decision is not Decision.INSUFFICIENT_MOTION
+        boxes = {result.track_id: result.box_px} if result.track_id is not None else {}
+        out.append(_decided(state, result.device, result.window_start_frame, result.window_end_frame,
+                            distances, moving, boxes).result)
+    return out

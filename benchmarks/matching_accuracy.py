@@ -1,0 +1,135 @@
+"""Matching decisions on simulated scenes: calibrate on validation, score test, rider-absent, engine cost.
+
+    .venv/bin/python benchmarks/matching_accuracy.py --dataset /work/cache/training/sim-a --models models
+
+For every scene of the dataset's ``val_*`` and ``test_*`` folders that has a ``features.npz``
+(``python -m training features`` made them with the vehicle SDK's front end), runs the matching engine
+(``vehicle_sdk.locate.locate``) with the given encoders. Then:
+
+1. fits the open-set parameters (τ, δ) on the validation scenes' distances (``evaluate --fit-calibration``'s
+   fit), and decides the test scenes with them (``vehicle_sdk.engine.replay``);
+2. scores the test decisions with DESIGN.md's protocol: nearest-candidate accuracy per N, coverage and
+   accuracy of ``match`` decisions, false matches in windows where the carrier is out of view, expected
+   calibration error, seconds from the carrier's first sighting to the first correct match;
+3. rider absent: the same test windows with the carrier's tracks removed from the candidates (what the
+   camera shows when the rider is not there), replayed: every ``match`` is a false match;
+4. engine cost per window and phone (IMU + every candidate through the encoders, evidence), int8 and fp32.
+
+Everything here is SIMULATED (training.sim scenes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from vehicle_sdk.encoders import Encoders
+from vehicle_sdk.engine import EngineOptions, MatchEngine, fit_evidence_options, replay
+from vehicle_sdk.evaluate_command import Truth, add_scores, score_folder, seconds_to_first_match
+from vehicle_sdk.evaluation import Score, format_table
+from vehicle_sdk.features import read_feature_cache, window_features, window_starts
+from vehicle_sdk.locate import locate
+from vehicle_sdk.matching import Decision
+from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, reliability
+from vehicle_sdk.perception.recording import Recording
+
+
+def scenes(dataset: Path, split: str) -> list[Path]:
+    return sorted(p for p in dataset.glob(f"{split}_*") if (p / "features.npz").is_file())
+
+
+def distances_of(folders: list[Path], engine: MatchEngine) -> dict[Path, list]:
+    out = {}
+    for folder in folders:
+        recording = Recording.open(folder)
+        out[folder] = locate(recording, read_feature_cache(folder / "features.npz").log, engine)
+    return out
+
+
+def labelled(results_by_scene: dict[Path, list]) -> list[LabelledWindow]:
+    windows = []
+    for folder, results in results_by_scene.items():
+        truth = Truth.read(folder)
+        for result in results:
+            carrier = truth.carrier_in(result)
+            if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
+                continue
+            windows.append(LabelledWindow(result.distances, carrier if carrier in result.distances else None))
+    return windows
+
+
+def engine_cost_ms(encoders: Encoders, folder: Path, repeats: int = 3) -> float:
+    """Median wall time of one engine decision (one phone, all candidates of a window), ms."""
+    log = read_feature_cache(folder / "features.npz").log
+    engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
+    options = engine.options.feature_options()
+    import numpy as np
+
+    from vehicle_sdk.imu_window import ImuWindow
+
+    imu = ImuWindow(np.arange(450, dtype=np.int64), np.random.default_rng(0).normal(size=(450, 6)).astype(np.float32),
+                    np.zeros(450, bool))
+    timings = []
+    for start in window_starts(log.frame_count, options):
+        tracks = window_features(log, start, options)
+        for _ in range(repeats):
+            began = time.perf_counter()
+            engine.decide("bench", start, tracks, imu)
+            timings.append((time.perf_counter() - began) * 1e3)
+    return statistics.median(timings)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dataset", type=Path, required=True, help="simulated dataset with val_* and test_* folders")
+    parser.add_argument("--models", type=Path, default=Path("models"))
+    parser.add_argument("--json", type=Path, help="also write the numbers here")
+    args = parser.parse_args()
+    encoders = Encoders.load(args.models)
+    engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
+    validation, test = scenes(args.dataset, "val"), scenes(args.dataset, "test")
+    print(f"models: {encoders.describe()}")
+    print(f"scenes with features: validation {len(validation)}, test {len(test)} (SIMULATED)")
+    evidence, nll = fit_evidence_options(labelled(distances_of(validation, engine)))
+    print(f"calibration on validation: tau={evidence.temperature:.4f} delta={evidence.absent_distance:.4f} "
+          f"nll={nll:.3f} nats/window")
+    tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)))
+    total, absent_total = Score(), Score()
+    confidences, correct, first = [], [], []
+    for folder, results in tested.items():
+        truth = Truth.read(folder)
+        add_scores(total, score_folder(results, truth))
+        fps = Recording.open(folder).scene.fps
+        first += [s for s in seconds_to_first_match(results, truth, fps).values() if s is not None]
+        for result in results:
+            carrier = truth.carrier_in(result)
+            if carrier in result.distances and len(result.distances) >= 2 and result.decision is not Decision.INSUFFICIENT_MOTION:
+                confidences.append(result.confidence)
+                correct.append(result.track_id == carrier)
+        dropped = {device: [t for t, _, _ in spans] for device, spans in truth.spans.items()}
+        add_scores(absent_total, score_folder(replay(results, evidence, dropped), truth))
+    devices = sum(len({r.device for r in results if r.device in Truth.read(f).spans}) for f, results in tested.items())
+    summary = {
+        "test": total.as_dict(),
+        "expected_calibration_error": expected_calibration_error(reliability(confidences, correct)) if confidences else None,
+        "phones_with_a_correct_match": f"{len(first)} of {devices}",
+        "median_seconds_to_first_correct_match": statistics.median(first) if first else None,
+        "rider_absent_false_match_rate": absent_total.false_match_rate_when_absent(),
+        "rider_absent_windows": absent_total.carrier_absent_windows,
+        "engine_ms_per_window_int8": engine_cost_ms(encoders, test[0]) if test else None,
+        "engine_ms_per_window_fp32": engine_cost_ms(Encoders.load(args.models, "fp32"), test[0]) if test else None,
+        "calibration": {"temperature": evidence.temperature, "absent_distance": evidence.absent_distance},
+    }
+    print(format_table({"engine (nearest candidate)": total}))
+    print(json.dumps({k: v for k, v in summary.items() if k != "test"}, indent=2))
+    print(json.dumps({k: total.as_dict()[k] for k in ("coverage", "match_accuracy", "false_match_rate_when_absent", "excluded")}))
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()
