@@ -27,6 +27,9 @@ from training.windows import WindowSet
 # Above it the 100 Hz pipeline's low-pass passes practically everything (Nyquist is 50 Hz).
 NO_LOW_PASS_CUTOFF_HZ = 45.0
 WINDOW_ABLATION_FRAMES = (100, 150, 180, 200)
+# Cutting person crops decodes every video (seconds per scene); baseline 5's 20 000 training pairs
+# need only a part of the training scenes.
+ORIENTATION_TRAIN_SCENES = 16
 
 
 @dataclass(frozen=True)
@@ -152,11 +155,15 @@ def _orientation_baseline(
     paths: DataPaths, train_windows: WindowSet, epochs: int, progress: bool
 ) -> orientation_cnn.OrientationBaseline:
     split = scene_split(paths.recordings)
+    with_features = [s for s in split["train"] + split["test"]
+                     if feature_cache_path(paths.features, paths.recordings, s).is_file()]
+    wanted = [s for s in with_features if s in split["train"]][:ORIENTATION_TRAIN_SCENES]
+    wanted += [s for s in with_features if s in split["test"]]
     crops = {
-        scene: orientation_cnn.load_scene_crops(paths.recordings / scene,
-                                                feature_cache_path(paths.features, paths.recordings, scene),
-                                                paths.cache / "crops", scene)
-        for scene in tqdm(split["train"] + split["test"], desc="crops", unit="scene", disable=not progress, leave=False)
+        scene: orientation_cnn.load_scene_crops(
+            paths.recordings / scene, feature_cache_path(paths.features, paths.recordings, scene), paths.cache / "crops", scene
+        )
+        for scene in tqdm(wanted, desc="crops", unit="scene", disable=not progress, leave=False)
     }
     return orientation_cnn.train_orientation(train_windows, crops, epochs=epochs, progress=progress)
 
