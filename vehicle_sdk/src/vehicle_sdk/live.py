@@ -141,6 +141,10 @@ class LiveMatcher:
             return False
         return True
 
+    @property
+    def frames_processed(self) -> int:
+        return self._frames
+
     def results(self) -> list[WindowResult]:
         """Every results line so far, in decision order."""
         return [d.decided.result for d in self.decisions]

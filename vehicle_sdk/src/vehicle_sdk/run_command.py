@@ -193,6 +193,8 @@ def run(args: argparse.Namespace) -> int:
         frame_count = recording.frame_count if recording else max((r.window_end_frame for r in results), default=1) + 1
         write_png(args.timeline_png, draw_timeline(by_device, frame_count))
     latencies = [d.latency_s * 1e3 for d in matcher.decisions]
-    print(json.dumps({"event": "done", "decisions": len(results), "rejected": rejected,
+    wall_s = time.monotonic() - started
+    print(json.dumps({"event": "done", "frames": matcher.frames_processed, "wall_s": round(wall_s, 2),
+                      "decisions": len(results), "rejected": rejected,
                       "median_latency_ms": float(np.median(latencies)) if latencies else None}), flush=True)
     return 0
