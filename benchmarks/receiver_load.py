@@ -6,9 +6,8 @@
 A "swarm" process runs the phones (one Zenoh session; phone_sdk grants, codec and sealing; real
 100 Hz motion, one sealed batch per phone every ``--batch-samples`` samples) and the receiver runs in this process, so
 its CPU time and memory are this process's. By default every phone is on a ride the receiver
-follows (the worst case: the other vehicles' batches all reach it and must be dropped unopened);
-with ``--foreign-rides`` the other vehicles' phones are on rides it does not follow, as in a real
-zone, where Zenoh never delivers them. ``--phones 0`` measures the idle receiver.
+follows (other vehicles' grants reach it and are refused; it subscribes to the batches of its own
+grants only); with ``--foreign-rides`` the other vehicles' phones are on rides it does not follow. ``--phones 0`` measures the idle receiver.
 
 Printed (JSON): CPU share of one core over the measured span, RSS now and peak, batches sent and
 accepted on the receiver's own grants (drops = the difference), the rejection counters, and the
