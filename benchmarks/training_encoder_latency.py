@@ -59,7 +59,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=200)
     args = parser.parse_args()
 
-    from training.embedding import OnnxEncoders
+    from vehicle_sdk.encoders import OnnxEncoders
+
     from training.export import IMU_FP32, IMU_INT8, VISUAL_FP32, VISUAL_INT8
 
     with tempfile.TemporaryDirectory() as scratch:

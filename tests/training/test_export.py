@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from training import model_card
+from vehicle_sdk import encoders as runtime
+
 from training.embedding import OnnxEncoders, TorchEncoders, candidate_distances, embed_windows
 from training.evaluation import score
 from training.export import IMU_FP32, IMU_INT8, VISUAL_FP32, VISUAL_INT8, export
@@ -62,7 +63,7 @@ def test_int8_accuracy_within_one_point_of_fp32(exported):
 
 def test_card_has_what_the_runtime_needs(exported):
     folder, card, checkpoint, windows = exported
-    assert model_card.read(folder) == card
+    assert runtime.read_card(folder) == card
     assert card["window"]["imu_samples"] == 3 * windows.frames
     assert card["encoder"]["embedding_shape"] == [windows.frames, 16]
     assert card["encoder"]["alpha"] == 0.5 and card["encoder"]["beta"] == 0.2
@@ -73,9 +74,8 @@ def test_card_has_what_the_runtime_needs(exported):
     assert (folder / IMU_INT8).stat().st_size < (folder / IMU_FP32).stat().st_size
 
 
-def test_card_validation_names_the_missing_field():
-    with pytest.raises(model_card.ModelCardError, match="format"):
-        model_card.validate({"format": "something-else"})
-    card = {"format": model_card.CARD_FORMAT}
-    with pytest.raises(model_card.ModelCardError, match="missing files"):
-        model_card.validate(card)
+def test_the_vehicle_runtime_loads_the_export_and_gives_the_same_distances(exported):
+    folder, card, checkpoint, windows = exported
+    vehicle = runtime.Encoders.load(folder, precision="fp32")
+    embeddings = embed_windows(OnnxEncoders(folder / IMU_FP32, folder / VISUAL_FP32), windows, checkpoint.normalisation)
+    np.testing.assert_allclose(vehicle.embed_imu(windows.imu_window(0)), embeddings.imu[0], atol=1e-5)

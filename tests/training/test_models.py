@@ -36,3 +36,14 @@ def test_distance_is_rms_over_steps():
     torch.testing.assert_close(embedding_distance(a, b), torch.tensor([2.0]))
     b[0, 2:, 0] = 0.0
     torch.testing.assert_close(embedding_distance(a, b), torch.tensor([2.0**0.5]))
+
+
+def test_the_loss_distance_is_the_vehicle_runtime_distance():
+    import numpy as np
+    from vehicle_sdk.encoders import embedding_distance as runtime_distance
+
+    rng = np.random.default_rng(0)
+    imu, visual = rng.normal(size=(30, 8)).astype(np.float32), rng.normal(size=(4, 30, 8)).astype(np.float32)
+    np.testing.assert_allclose(
+        embedding_distance(torch.from_numpy(imu)[None], torch.from_numpy(visual)).numpy(), runtime_distance(imu, visual), rtol=1e-5
+    )

@@ -6,17 +6,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from training import model_card
+from vehicle_sdk import encoders as runtime
+
 from training.embedding import OnnxEncoders
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 
-pytestmark = pytest.mark.skipif(not (MODELS / model_card.CARD_NAME).is_file(), reason="nothing exported to models/ yet")
+pytestmark = pytest.mark.skipif(not (MODELS / runtime.CARD_NAME).is_file(), reason="nothing exported to models/ yet")
 
 
 @pytest.fixture(scope="module")
 def card():
-    return model_card.read(MODELS)
+    return runtime.read_card(MODELS)
 
 
 def test_files_match_the_card(card):

@@ -1,7 +1,8 @@
 """Frozen settings for windows, encoders and training (the paper's values as defaults).
 
 Every value that the runtime must reproduce (window, rates, alpha, beta, kappa, sizes) is written
-into the model card by :mod:`training.model_card`, so the vehicle SDK never hard-codes them.
+into the model card by :mod:`training.export` (the card's schema is the vehicle SDK's,
+:mod:`vehicle_sdk.encoders`), so the vehicle SDK never hard-codes them.
 """
 
 from __future__ import annotations

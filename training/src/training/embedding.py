@@ -1,7 +1,9 @@
 """Embedding every sample and candidate of a window set, by torch or by the exported ONNX files.
 
 Both back-ends take the same normalised numpy inputs and return numpy embeddings [B, T, H], so the
-evaluation (and the fp32 / int8 parity check) runs one code path over either.
+evaluation (and the fp32 / int8 parity check) runs one code path over either. The ONNX back-end and
+the distance are the vehicle SDK's own (:mod:`vehicle_sdk.encoders`), so accuracy is measured with
+exactly what the vehicle runs.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from training.models import ImuEncoder, VisualEncoder, embedding_distance
+from vehicle_sdk.encoders import OnnxEncoders, embedding_distance
+
+from training.models import ImuEncoder, VisualEncoder
 from training.normalisation import Normalisation
 from training.windows import WindowSet
 
@@ -45,26 +49,6 @@ class TorchEncoders:
         with torch.no_grad():
             out = self.visual_encoder.eval()(torch.from_numpy(flow), torch.from_numpy(shoulders), torch.from_numpy(box_size))
             return out.numpy()
-
-
-class OnnxEncoders:
-    """The exported ``imu_encoder`` and ``visual_encoder`` files on onnxruntime's CPU provider."""
-
-    def __init__(self, imu_path: Path, visual_path: Path, threads: int = 1) -> None:
-        import onnxruntime as ort
-
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
-        options.inter_op_num_threads = 1
-        providers = ["CPUExecutionProvider"]
-        self._imu = ort.InferenceSession(str(imu_path), options, providers=providers)
-        self._visual = ort.InferenceSession(str(visual_path), options, providers=providers)
-
-    def imu(self, imu: np.ndarray) -> np.ndarray:
-        return self._imu.run(None, {"imu": imu})[0]
-
-    def visual(self, flow: np.ndarray, shoulders: np.ndarray, box_size: np.ndarray) -> np.ndarray:
-        return self._visual.run(None, {"flow": flow, "shoulders": shoulders, "box_size": box_size})[0]
 
 
 @dataclass(frozen=True)
@@ -111,8 +95,6 @@ def embed_windows(
 def candidate_distances(windows: WindowSet, embeddings: WindowEmbeddings) -> list[np.ndarray]:
     """Per sample, the distance from its IMU embedding to each candidate's embedding, [N] each."""
     return [
-        embedding_distance(
-            torch.from_numpy(embeddings.imu[q][None]), torch.from_numpy(embeddings.track[windows.candidate_tracks(q)])
-        ).numpy()
+        embedding_distance(embeddings.imu[q], embeddings.track[windows.candidate_tracks(q)])
         for q in range(windows.sample_count)
     ]

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import torch
 
-from training import model_card
+from vehicle_sdk import encoders as runtime
+
 from training.embedding import OnnxEncoders, TorchEncoders, candidate_distances, embed_windows
 from training.evaluation import score
 from training.train import Checkpoint
@@ -81,7 +82,7 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
     window = checkpoint.window
     hidden = checkpoint.encoder.hidden_size
     return {
-        "format": model_card.CARD_FORMAT,
+        "format": runtime.CARD_FORMAT,
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "files": {
             "imu_encoder": {"fp32": IMU_FP32, "int8": IMU_INT8},
@@ -113,7 +114,7 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
             "min_track_frames": window.min_track_frames,
             "max_gap_frames": "as vehicle_sdk.features.FeatureOptions",
         },
-        "normalisation": {"rule": model_card.NORMALISATION_RULE, **checkpoint.normalisation.to_json()},
+        "normalisation": {"rule": runtime.NORMALISATION_RULE, **checkpoint.normalisation.to_json()},
         "encoder": {
             "hidden_size": hidden,
             "imu_conv_channels": checkpoint.encoder.imu_conv_channels,
@@ -122,8 +123,8 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
             "beta": checkpoint.encoder.beta,
         },
         "matching": {
-            "distance": model_card.DISTANCE_RULE,
-            "visual_reduction": model_card.VISUAL_REDUCTION,
+            "distance": runtime.DISTANCE_RULE,
+            "visual_reduction": runtime.VISUAL_REDUCTION,
             "margin_kappa": checkpoint.train.margin_kappa,
         },
         "training": training,
@@ -156,5 +157,5 @@ def export(checkpoint_path: Path, folder: Path, test_windows: WindowSet, trainin
     accuracy = {"split": "test", "simulated": True, "fp32": tables["fp32"], "int8": tables["int8"],
                 "torch": tables["torch"]}
     card = build_card(checkpoint, paths, accuracy, training)
-    model_card.write(card, folder)
+    runtime.write_card(card, folder)
     return card

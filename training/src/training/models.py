@@ -58,6 +58,8 @@ class VisualEncoder(nn.Module):
 def embedding_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Distance between embeddings [..., T, H]: the root mean over steps of the squared L2 gap.
 
+    The model card's distance rule, differentiable for the loss; the vehicle (and evaluation) use
+    its numpy twin :func:`vehicle_sdk.encoders.embedding_distance`, and a test holds them equal.
     The mean over steps (rather than a sum) keeps the margin κ meaningful across window lengths.
     Returns [...].
     """
