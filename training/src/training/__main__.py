@@ -2,6 +2,7 @@
 
 Typical run on simulated recordings (feature caches from the vehicle SDK beside them)::
 
+    python -m training.sim dataset --out /work/cache/sim          # the simulator's recordings
     python -m training features --recordings /work/cache/sim
     python -m training windows  --recordings /work/cache/sim
     python -m training train    --recordings /work/cache/sim --out /work/cache/run
@@ -93,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from training import commands
 
-    torch.set_num_threads(getattr(args, "threads", 2))
+    torch.set_num_threads(getattr(args, "threads", 1))
     paths = commands.DataPaths(args.recordings, args.features, args.cache)
     progress = not args.quiet
     if args.command == "features":
