@@ -11,9 +11,11 @@ For every scene of the dataset's ``val_*`` and ``test_*`` folders that has a ``f
 2. scores the test decisions with DESIGN.md's protocol: nearest-candidate accuracy per N, coverage and
    accuracy of ``match`` decisions, false matches in windows where the carrier is out of view, expected
    calibration error, seconds from the carrier's first sighting to the first correct match;
-3. rider absent: the same test windows with the carrier's tracks removed from the candidates (what the
+3. the evidence's pick (highest posterior) per window, sequential (λ = 0.8) against one window alone
+   (λ → 0), on the same windows: what following track identities across windows buys;
+4. rider absent: the same test windows with the carrier's tracks removed from the candidates (what the
    camera shows when the rider is not there), replayed: every ``match`` is a false match;
-4. engine cost per window and phone (IMU + every candidate through the encoders, evidence), int8 and fp32.
+5. engine cost per window and phone (IMU + every candidate through the encoders, evidence), int8 and fp32.
 
 Everything here is SIMULATED (training.sim scenes).
 """
@@ -33,7 +35,7 @@ from vehicle_sdk.evaluate_command import Truth, add_scores, score_folder, second
 from vehicle_sdk.evaluation import Score, format_table
 from vehicle_sdk.features import read_feature_cache, window_features, window_starts
 from vehicle_sdk.locate import locate
-from vehicle_sdk.matching import Decision
+from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
 from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, reliability
 from vehicle_sdk.perception.recording import Recording
 
@@ -62,6 +64,26 @@ def labelled(results_by_scene: dict[Path, list]) -> list[LabelledWindow]:
     return windows
 
 
+def pick_accuracy(tested: dict[Path, list], evidence: EvidenceOptions) -> tuple[float, int]:
+    """Share of windows (carrier among ≥ 2 candidates, phone moving) whose highest-posterior track is the carrier,
+    each phone's windows fed in time order to one SequentialEvidence with ``evidence``."""
+    hits = total = 0
+    for folder, results in tested.items():
+        truth = Truth.read(folder)
+        states: dict[str, SequentialEvidence] = {}
+        for result in sorted(results, key=lambda r: (r.window_start_frame, r.device)):
+            if not result.distances or result.device not in truth.spans:
+                continue
+            moving = result.decision is not Decision.INSUFFICIENT_MOTION
+            verdict = states.setdefault(result.device, SequentialEvidence(evidence)).update(
+                result.distances, sufficient_motion=moving)
+            carrier = truth.carrier_in(result)
+            if moving and carrier in result.distances and len(result.distances) >= 2:
+                total += 1
+                hits += verdict.track_id == carrier
+    return (hits / total if total else float("nan")), total
+
+
 def engine_cost_ms(encoders: Encoders, folder: Path, repeats: int = 3) -> float:
     """Median wall time of one engine decision (one phone, all candidates of a window), ms."""
     log = read_feature_cache(folder / "features.npz").log
@@ -88,6 +110,7 @@ def main() -> None:
     parser.add_argument("--dataset", type=Path, required=True, help="simulated dataset with val_* and test_* folders")
     parser.add_argument("--models", type=Path, default=Path("models"))
     parser.add_argument("--json", type=Path, help="also write the numbers here")
+    parser.add_argument("--png", type=Path, help="write the reliability plot of the test confidences here")
     args = parser.parse_args()
     encoders = Encoders.load(args.models)
     engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
@@ -122,6 +145,8 @@ def main() -> None:
         "rider_absent_windows": absent_total.carrier_absent_windows,
         "engine_ms_per_window_int8": engine_cost_ms(encoders, test[0]) if test else None,
         "engine_ms_per_window_fp32": engine_cost_ms(Encoders.load(args.models, "fp32"), test[0]) if test else None,
+        "pick_accuracy_sequential": pick_accuracy(tested, evidence),
+        "pick_accuracy_single_window": pick_accuracy(tested, replace(evidence, forgetting=1e-9)),
         "calibration": {"temperature": evidence.temperature, "absent_distance": evidence.absent_distance},
     }
     print(format_table({"engine (nearest candidate)": total}))
@@ -129,6 +154,30 @@ def main() -> None:
     print(json.dumps({k: total.as_dict()[k] for k in ("coverage", "match_accuracy", "false_match_rate_when_absent", "excluded")}))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
+    if args.png and confidences:
+        plot_reliability(reliability(confidences, correct), args.png, encoders.describe())
+
+
+def plot_reliability(table, path: Path, title: str) -> None:
+    """Observed accuracy against mean confidence per bin, with the windows per bin written on each bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(5.5, 4.5))
+    axes.plot([0, 1], [0, 1], color="grey", linestyle="--", label="confidence means what it says")
+    used = [b for b in table if b.count]
+    axes.bar([(b.low + b.high) / 2 for b in used], [b.accuracy for b in used], width=0.09, alpha=0.7,
+             label="observed accuracy of the named track")
+    for b in used:
+        axes.annotate(str(b.count), ((b.low + b.high) / 2, b.accuracy), ha="center", va="bottom", fontsize=8)
+    axes.set(xlim=(0, 1), ylim=(0, 1), xlabel="confidence (posterior of the named track)", ylabel="accuracy",
+             title="Reliability on SIMULATED test windows")
+    axes.legend(loc="upper left", fontsize=8)
+    figure.text(0.5, 0.01, title[:90], ha="center", fontsize=6, color="grey")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
 
 
 if __name__ == "__main__":
