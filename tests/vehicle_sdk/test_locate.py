@@ -56,3 +56,14 @@ def test_locate_without_detections_runs_the_sdks_own_front_end(scene, tiny_model
 def test_locate_says_plainly_when_there_are_no_models(scene, tmp_path, capsys):
     assert main(["locate", str(scene), "--models", str(tmp_path / "empty"), "--quiet"]) == 2
     assert "model_card.json" in capsys.readouterr().err
+
+
+def test_an_unreadable_phone_file_costs_only_its_own_windows(scene, tiny_models, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(scene, copy, ignore=shutil.ignore_patterns("results.jsonl"))
+    (copy / "imu" / "broken.csv").write_text("not,a,recording\n1,2,3\n")
+    assert main(["locate", str(copy), "--models", str(tiny_models), "--quiet"]) == 0
+    results = read_results(copy / "results.jsonl")
+    broken = [r for r in results if r.device == "broken"]
+    assert broken and all(r.decision.value == "uncertain" and not r.distances for r in broken)
+    assert any(r.distances for r in results if r.device != "broken")

@@ -72,7 +72,14 @@ def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> lis
     feature_options = options.feature_options()
     width, height = log.size_px
     scale = (recording.scene.width_px / width, recording.scene.height_px / height)
-    series = {path.stem: process_csv(path) for path in sorted((recording.path / "imu").glob("*.csv"))}
+    series = {}
+    for path in sorted((recording.path / "imu").glob("*.csv")):
+        try:
+            series[path.stem] = process_csv(path)
+        except (OSError, ValueError) as error:
+            # The device still gets its lines (every window is "uncertain"): its file says nothing usable.
+            print(f"locate: {path.name} unreadable ({error}); its windows are uncertain", file=sys.stderr)
+            series[path.stem] = None
     results: list[WindowResult] = []
     samples = engine.imu_samples
     for start in window_starts(log.frame_count, feature_options):
@@ -82,7 +89,7 @@ def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> lis
         t0, t1 = int(log.frame_utc_ns[start]), int(log.frame_utc_ns[end])
         for device, phone in series.items():
             imu: ImuWindow | None = None
-            if len(phone) and phone.start_utc_ns <= t0 and phone.end_utc_ns >= t1:
+            if phone is not None and len(phone) and phone.start_utc_ns <= t0 and phone.end_utc_ns >= t1:
                 imu = imu_window_of_series(phone, t0, t1, samples)
             results.append(engine.decide(device, start, tracks, imu, boxes).result)
     return results
