@@ -30,8 +30,12 @@ class FakeFrontEnd:
 
         return Result()
 
-    def log(self):
-        return self.builder.build()
+    def log(self, first_frame=0):
+        return self.builder.build(first_frame)
+
+    def forget_before(self, frame):
+        self.forgotten_before = frame
+        self.builder.forget_before(frame)
 
 
 class FakeReceiver:
@@ -99,6 +103,7 @@ def test_windows_are_decided_every_stride_after_the_settle_time():
     decision, fields = matcher.receiver.published[0]
     assert decision in (match_pb2.DECISION_MATCH, match_pb2.DECISION_UNCERTAIN)
     assert fields["track_id"] == 7 and fields["box"].width_px == pytest.approx(20)
+    assert matcher.front_end.forgotten_before == 20 - 16  # the next window (frame 20 on) keeps its margin
 
 
 def test_finish_decides_what_is_still_waiting():

@@ -111,10 +111,13 @@ class LiveMatcher:
             self._decide_window(start)
 
     def _decide_window(self, start: int) -> None:
-        log = self.front_end.log()
         options = self.engine.options
+        features = options.feature_options()
+        # Rows this far before a window can still fill its short gaps; older ones are never read again.
+        margin = features.max_gap_frames + 1
+        log = self.front_end.log(max(0, start - margin))
         end = start + options.window_frames - 1
-        tracks = window_features(log, start, options.feature_options())
+        tracks = window_features(log, start, features)
         boxes = {t.track_id: box_at(log, t.track_id, end, self.box_scale_xy) for t in tracks}
         t0, t1 = int(log.frame_utc_ns[start]), int(log.frame_utc_ns[end])
         for ride_id in self.receiver.rides():
@@ -127,6 +130,8 @@ class LiveMatcher:
                 self.decisions.append(decision)
                 if self.on_decision is not None:
                     self.on_decision(decision)
+        # The cost of each window stays flat over a long drive: the next window starts a stride later.
+        self.front_end.forget_before(max(0, start + options.stride_frames - margin))
 
     def _publish(self, ride_id: str, grant_id: bytes, result: WindowResult, t0: int, t1: int) -> bool:
         box = None

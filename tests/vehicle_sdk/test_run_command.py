@@ -1,0 +1,63 @@
+"""The live command against a real phone process over Zenoh gives the offline command's distances."""
+
+import json
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from vehicle_sdk.__main__ import main
+from vehicle_sdk.results import read_results
+
+pytestmark = pytest.mark.slow
+
+
+def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models):
+    scene = tmp_path / "scene"
+    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "4", "--people", "2", "--seconds", "7",
+                    "--out", str(scene)], check=True, capture_output=True)
+    device = sorted(p.stem for p in (scene / "imu").glob("*.csv"))[0]
+    keys = tmp_path / "vehicle.keys"
+    public = subprocess.run([sys.executable, "-m", "vehicle_sdk", "keygen", "--vehicle-id", "live-test", "--out", str(keys)],
+                            check=True, capture_output=True, text=True).stdout.split()
+    vehicle_key = next(word for word in public if word.startswith("rdzv-vehicle-v1:"))
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    live_results = tmp_path / "live.jsonl"
+    vehicle = subprocess.Popen(
+        [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--ride", "ride-live", "--listen", endpoint,
+         "--recording", str(scene), "--align-to", device, "--models", str(tiny_models),
+         "--results-out", str(live_results), "--annotated-out", str(tmp_path / "live.mp4"), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in vehicle.stdout:
+        if '"listening"' in line:
+            break
+    phone = subprocess.run(
+        [sys.executable, "-m", "phone_sdk", "replay", str(scene / "imu" / f"{device}.csv"), "--ride", "ride-live",
+         "--vehicle-key", vehicle_key, "--connect", endpoint, "--wait-for-vehicle", "20", "--linger", "2",
+         "--no-progress"], capture_output=True, text=True, timeout=90)
+    out, err = vehicle.communicate(timeout=60)
+    assert vehicle.returncode == 0, err
+    assert phone.returncode == 0, phone.stderr
+    events = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    decisions = [e for e in events if e["event"] == "decision"]
+    assert decisions and all(e["published"] for e in decisions)
+    assert events[-1]["event"] == "done" and events[-1]["decisions"] == len(decisions)
+
+    assert main(["locate", str(scene), "--models", str(tiny_models), "--out", str(tmp_path / "offline.jsonl"),
+                 "--quiet"]) == 0
+    offline = {r.window_start_frame: r for r in read_results(tmp_path / "offline.jsonl") if r.device == device}
+    live = read_results(live_results)
+    assert [r.window_start_frame for r in live] == sorted(offline)
+    compared = 0
+    for result in live:
+        expected = offline[result.window_start_frame]
+        if not expected.distances:
+            continue  # the offline phone file starts after this window; live, the replay may cover it
+        compared += 1
+        assert result.distances.keys() == expected.distances.keys()
+        for track, distance in expected.distances.items():
+            assert result.distances[track] == pytest.approx(distance, rel=1e-4, abs=1e-4)
+    assert compared >= 1
