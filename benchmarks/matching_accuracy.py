@@ -6,13 +6,13 @@ For every scene of the dataset's ``val_*`` and ``test_*`` folders that has a ``f
 (``python -m training features`` made them with the vehicle SDK's front end), runs the matching engine
 (``vehicle_sdk.locate.locate``) with the given encoders. Then:
 
-1. fits the open-set parameters (τ, δ) on the validation scenes' distances (``evaluate --fit-calibration``'s
+1. fits the evidence (τ, δ, then λ and τ for the sequence) on the validation scenes' distances (``evaluate --fit-calibration``'s
    fit), and decides the test scenes with them (``vehicle_sdk.engine.replay``);
 2. scores the test decisions with DESIGN.md's protocol: nearest-candidate accuracy per N, coverage and
    accuracy of ``match`` decisions, false matches in windows where the carrier is out of view, expected
    calibration error, seconds from the carrier's first sighting to the first correct match;
-3. the evidence's pick (highest posterior) per window, sequential (λ = 0.8) against one window alone
-   (λ → 0), on the same windows: what following track identities across windows buys;
+3. the evidence's pick (highest posterior) per window, sequential (the fitted λ, and λ = 0.8) against one window
+   alone (λ → 0), on the same windows: what following track identities across windows buys;
 4. rider absent: the same test windows with the carrier's tracks removed from the candidates (what the
    camera shows when the rider is not there), replayed: every ``match`` is a false match;
 5. engine cost per window and phone (IMU + every candidate through the encoders, evidence), int8 and fp32.
@@ -52,16 +52,20 @@ def distances_of(folders: list[Path], engine: MatchEngine) -> dict[Path, list]:
     return out
 
 
-def labelled(results_by_scene: dict[Path, list]) -> list[LabelledWindow]:
-    windows = []
+def sequences_of(results_by_scene: dict[Path, list]) -> list[list[LabelledWindow]]:
+    """Per scene and phone, its windows with candidates in time order, labelled with the carrier (or None)."""
+    sequences = []
     for folder, results in results_by_scene.items():
         truth = Truth.read(folder)
-        for result in results:
+        per_device: dict[str, list[LabelledWindow]] = {}
+        for result in sorted(results, key=lambda r: (r.device, r.window_start_frame)):
             carrier = truth.carrier_in(result)
             if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
                 continue
-            windows.append(LabelledWindow(result.distances, carrier if carrier in result.distances else None))
-    return windows
+            per_device.setdefault(result.device, []).append(
+                LabelledWindow(result.distances, carrier if carrier in result.distances else None))
+        sequences += per_device.values()
+    return sequences
 
 
 def pick_accuracy(tested: dict[Path, list], evidence: EvidenceOptions) -> tuple[float, int]:
@@ -117,9 +121,9 @@ def main() -> None:
     validation, test = scenes(args.dataset, "val"), scenes(args.dataset, "test")
     print(f"models: {encoders.describe()}")
     print(f"scenes with features: validation {len(validation)}, test {len(test)} (SIMULATED)")
-    evidence, nll = fit_evidence_options(labelled(distances_of(validation, engine)))
+    evidence, nll = fit_evidence_options(sequences_of(distances_of(validation, engine)))
     print(f"calibration on validation: tau={evidence.temperature:.4f} delta={evidence.absent_distance:.4f} "
-          f"nll={nll:.3f} nats/window")
+          f"lambda={evidence.forgetting} sequential nll={nll:.3f} nats/window")
     tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)))
     total, absent_total = Score(), Score()
     confidences, correct, first = [], [], []
@@ -147,7 +151,9 @@ def main() -> None:
         "engine_ms_per_window_fp32": engine_cost_ms(Encoders.load(args.models, "fp32"), test[0]) if test else None,
         "pick_accuracy_sequential": pick_accuracy(tested, evidence),
         "pick_accuracy_single_window": pick_accuracy(tested, replace(evidence, forgetting=1e-9)),
-        "calibration": {"temperature": evidence.temperature, "absent_distance": evidence.absent_distance},
+        "pick_accuracy_sequential_lambda_0.8": pick_accuracy(tested, replace(evidence, forgetting=0.8)),
+        "calibration": {"temperature": evidence.temperature, "absent_distance": evidence.absent_distance,
+                        "forgetting": evidence.forgetting},
     }
     print(format_table({"engine (nearest candidate)": total}))
     print(json.dumps({k: v for k, v in summary.items() if k != "test"}, indent=2))

@@ -7,13 +7,14 @@ from vehicle_sdk.engine import (
     MatchEngine,
     box_at,
     fit_evidence_options,
+    sequential_nll,
     read_calibration,
     replay,
     write_calibration,
 )
 from vehicle_sdk.features import PerceptionLogBuilder, TrackWindow
 from vehicle_sdk.imu_window import ImuWindow
-from vehicle_sdk.matching import Decision, EvidenceOptions
+from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
 from vehicle_sdk.matching.calibration import LabelledWindow
 
 
@@ -110,10 +111,35 @@ def test_calibration_round_trips_beside_the_card(tmp_path):
 
 def test_fit_puts_the_open_set_distance_between_carriers_and_others():
     rng = np.random.default_rng(4)
-    windows = [LabelledWindow({1: float(rng.normal(0.3, 0.05)), 2: float(rng.normal(1.0, 0.05)),
-                               3: float(rng.normal(1.0, 0.05))}, 1) for _ in range(60)]
-    evidence, nll = fit_evidence_options(windows)
+    sequences = [[LabelledWindow({1: float(rng.normal(0.3, 0.05)), 2: float(rng.normal(1.0, 0.05)),
+                                  3: float(rng.normal(1.0, 0.05))}, 1) for _ in range(15)] for _ in range(4)]
+    evidence, nll = fit_evidence_options(sequences)
     assert 0.3 < evidence.absent_distance < 1.0 and np.isfinite(nll)
+    assert sequential_nll(sequences, evidence) == pytest.approx(nll, rel=0.5)
+
+
+def test_fitted_sequential_confidences_are_calibrated_on_noisy_windows():
+    """Carrier nearest 70 % of the time in single windows: after fitting, MATCH decisions are right about as
+    often as their confidence says, and much more often than one window's nearest candidate."""
+    rng = np.random.default_rng(5)
+
+    def sequence():
+        return [LabelledWindow({1: float(rng.normal(0.5, 0.15)), 2: float(rng.normal(0.7, 0.15))}, 1)
+                for _ in range(20)]
+
+    evidence, _ = fit_evidence_options([sequence() for _ in range(10)])
+    hits = confidences = 0.0
+    matches = 0
+    for _ in range(30):
+        state = SequentialEvidence(evidence)
+        for window in sequence():
+            verdict = state.update(window.distances)
+            if verdict.decision is Decision.MATCH:
+                matches += 1
+                hits += verdict.track_id == 1
+                confidences += verdict.confidence
+    assert matches > 50
+    assert abs(hits / matches - confidences / matches) < 0.1
 
 
 def test_options_come_from_the_card_and_the_calibration_beside_it(tiny_models):

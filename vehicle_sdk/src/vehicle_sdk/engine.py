@@ -17,6 +17,7 @@ The open-set parameters (τ, δ and the thresholds) are fitted on validation win
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -102,15 +103,50 @@ def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mappi
     return path
 
 
-def fit_evidence_options(windows: Sequence[LabelledWindow], base: EvidenceOptions | None = None) -> tuple[EvidenceOptions, float]:
-    """τ and δ fitted on validation windows (each also shown without its carrier, as "rider not in view").
+def fit_evidence_options(sequences: Sequence[Sequence[LabelledWindow]], base: EvidenceOptions | None = None,
+                         forgetting_grid: Sequence[float] = (0.01, 0.2, 0.4, 0.6, 0.8, 0.9),
+                         temperature_scales: Sequence[float] = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0)) -> tuple[EvidenceOptions, float]:
+    """Fit the evidence on validation windows so that its *sequential* posteriors mean what they say.
 
-    Returns the options (``base``'s forgetting and thresholds kept) and the fit's per-window NLL in nats.
+    Args:
+        sequences: per phone, its validation windows in time order (distances and the carrier's id, or
+            None when the carrier was not a candidate).
+        base: the thresholds to keep (default :class:`EvidenceOptions`).
+
+    First τ and δ of the single-window model (minimum NLL, each window also shown without its carrier);
+    then, because overlapping windows repeat much of the same evidence, λ and a factor on τ by minimum
+    NLL of the posterior that :class:`SequentialEvidence` gives each window's truth, over every sequence
+    and the same sequence with the carrier never in view. Returns the options and that NLL (nats/window).
     """
-    calibration = fit(with_absent_copies(list(windows)))
-    options = replace(base or EvidenceOptions(), temperature=calibration.temperature,
-                      absent_distance=calibration.absent_distance)
-    return options, calibration.negative_log_likelihood
+    windows = [w for sequence in sequences for w in sequence]
+    single = fit(with_absent_copies(windows))
+    absent = [[LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None)
+               for w in sequence] for sequence in sequences]
+    sequences = [list(s) for s in sequences] + [[w for w in s if w.distances] for s in absent]
+    best: tuple[float, EvidenceOptions] | None = None
+    for forgetting in forgetting_grid:
+        for scale in temperature_scales:
+            options = replace(base or EvidenceOptions(), temperature=single.temperature * scale,
+                              absent_distance=single.absent_distance, forgetting=forgetting)
+            nll = sequential_nll(sequences, options)
+            if best is None or nll < best[0]:
+                best = (nll, options)
+    assert best is not None
+    return best[1], best[0]
+
+
+def sequential_nll(sequences: Sequence[Sequence[LabelledWindow]], options: EvidenceOptions) -> float:
+    """Mean −log posterior of the truth (the carrier, or "not in view") over every window of every sequence."""
+    total, count = 0.0, 0
+    for sequence in sequences:
+        evidence = SequentialEvidence(options)
+        for window in sequence:
+            verdict = evidence.update(window.distances)
+            truth = (verdict.posteriors.get(window.carrier_track_id, 0.0) if window.carrier_track_id is not None
+                     else verdict.absent_probability)
+            total -= math.log(max(truth, 1e-12))
+            count += 1
+    return total / max(count, 1)
 
 
 def box_at(log: PerceptionLog, track_id: int, frame: int, scale_xy: tuple[float, float] = (1.0, 1.0)) -> tuple[float, float, float, float] | None:

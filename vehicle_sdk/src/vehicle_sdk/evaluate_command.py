@@ -24,6 +24,10 @@ from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibratio
 from vehicle_sdk.results import ResultsFormatError, WindowResult, read_results
 
 
+# The carrier's "track id" in a window it is not in: no candidate has it.
+NOT_IN_VIEW = -1
+
+
 @dataclass(frozen=True)
 class Truth:
     """Per device, the carrier's track ids with the frames each covers (a re-entry gets a new id)."""
@@ -47,23 +51,31 @@ class Truth:
         return cls(spans)
 
     def carrier_in(self, result: WindowResult) -> int | None:
-        """The carrier's id in this window: the one among the candidates, else the one whose span overlaps most."""
+        """The carrier's id in this window, as training labels it.
+
+        Tracker identities switch, so one id may belong to the carrier in one span and to someone else in
+        another: of the carrier's spans that overlap the window and whose id is a candidate, the one
+        overlapping most; else (carrier not among the candidates) the span overlapping most; with no span
+        in the window, :data:`NOT_IN_VIEW` (never a candidate). None for a device without truth.
+        """
         spans = self.spans.get(result.device)
         if not spans:
             return None
-        for track, _, _ in spans:
-            if track in result.distances:
-                return track
-        overlap = [(min(last, result.window_end_frame) - max(first, result.window_start_frame), track)
-                   for track, first, last in spans]
-        return max(overlap)[1]
+        overlaps = [(min(last, result.window_end_frame) - max(first, result.window_start_frame) + 1, track)
+                    for track, first, last in spans]
+        overlaps = [(covered, track) for covered, track in overlaps if covered > 0]
+        visible = [(covered, track) for covered, track in overlaps if track in result.distances]
+        if visible:
+            return max(visible)[1]
+        return max(overlaps)[1] if overlaps else NOT_IN_VIEW
 
     def first_sighting(self, device: str, candidates_from: Sequence[WindowResult]) -> int | None:
-        """First frame the carrier is a candidate of any window (its track's first frame in that window)."""
+        """First frame the carrier is a candidate of any window (the start of its span in that window)."""
         for result in candidates_from:
             carrier = self.carrier_in(result)
             if carrier in result.distances:
-                first = next(f for t, f, _ in self.spans[device] if t == carrier)
+                first = max(f for t, f, last in self.spans[device]
+                            if t == carrier and f <= result.window_end_frame and last >= result.window_start_frame)
                 return max(first, result.window_start_frame)
         return None
 
@@ -115,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     total = Score()
     confidences: list[float] = []
     correct: list[bool] = []
-    labelled: list[LabelledWindow] = []
+    sequences: list[list[LabelledWindow]] = []
     first_match: dict[str, float | None] = {}
     skipped: list[str] = []
     for folder in args.folders:
@@ -129,15 +141,17 @@ def run(args: argparse.Namespace) -> int:
         add_scores(total, score_folder(results, truth))
         for device, seconds in seconds_to_first_match(results, truth, fps).items():
             first_match[f"{folder.name}/{device}"] = seconds
-        for result in results:
+        per_device: dict[str, list[LabelledWindow]] = {}
+        for result in sorted(results, key=lambda r: (r.device, r.window_start_frame)):
             carrier = truth.carrier_in(result)
             if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
                 continue
             visible = carrier in result.distances
-            labelled.append(LabelledWindow(result.distances, carrier if visible else None))
+            per_device.setdefault(result.device, []).append(LabelledWindow(result.distances, carrier if visible else None))
             if visible and len(result.distances) >= 2:
                 confidences.append(result.confidence)
                 correct.append(result.track_id == carrier)
+        sequences += per_device.values()
     for line in skipped:
         print(f"evaluate: skipped {line}", file=sys.stderr)
     table = reliability(confidences, correct) if confidences else []
@@ -146,14 +160,16 @@ def run(args: argparse.Namespace) -> int:
     summary["seconds_to_first_correct_match"] = first_match
     summary["folders"] = len(args.folders) - len(skipped)
     if args.fit_calibration is not None:
-        if not labelled:
+        windows = sum(len(s) for s in sequences)
+        if not windows:
             print("evaluate: no window with candidates to calibrate on", file=sys.stderr)
             return 2
-        evidence, nll = fit_evidence_options(labelled)
+        evidence, nll = fit_evidence_options(sequences)
         path = write_calibration(args.fit_calibration, evidence, {
-            "fitted_on": [str(f) for f in args.folders], "windows": len(labelled), "nll_nats_per_window": nll})
+            "fitted_on": [str(f) for f in args.folders], "windows": windows, "sequential_nll_nats_per_window": nll})
         summary["calibration"] = {"path": str(path), "temperature": evidence.temperature,
-                                  "absent_distance": evidence.absent_distance, "windows": len(labelled)}
+                                  "absent_distance": evidence.absent_distance, "forgetting": evidence.forgetting,
+                                  "windows": windows}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
