@@ -6,6 +6,7 @@ from vehicle_sdk.engine import (
     EngineOptions,
     MatchEngine,
     box_at,
+    decision_rates,
     fit_evidence_options,
     sequential_nll,
     read_calibration,
@@ -177,3 +178,12 @@ def test_replay_decides_stored_distances_again_and_can_hide_the_rider():
     hidden = replay(stored, OPTIONS.evidence, {"rider": [1]})
     assert all(r.decision is not Decision.MATCH and 1 not in r.distances for r in hidden)
     assert hidden[-1].decision is Decision.NOT_VISIBLE
+
+
+def test_the_fit_keeps_matches_accurate_and_rare_with_the_rider_absent():
+    rng = np.random.default_rng(6)
+    sequences = [[LabelledWindow({1: float(rng.normal(0.6, 0.2)), 2: float(rng.normal(0.9, 0.2)),
+                                  3: float(rng.normal(0.9, 0.2))}, 1) for _ in range(15)] for _ in range(8)]
+    evidence, _ = fit_evidence_options(sequences)
+    rates = decision_rates(sequences, evidence)
+    assert rates.coverage > 0 and rates.match_accuracy >= 0.95 and rates.absent_false_match_rate <= 0.02

@@ -103,36 +103,78 @@ def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mappi
     return path
 
 
-def fit_evidence_options(sequences: Sequence[Sequence[LabelledWindow]], base: EvidenceOptions | None = None,
-                         forgetting_grid: Sequence[float] = (0.01, 0.2, 0.4, 0.6, 0.8, 0.9),
-                         temperature_scales: Sequence[float] = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0)) -> tuple[EvidenceOptions, float]:
-    """Fit the evidence on validation windows so that its *sequential* posteriors mean what they say.
+@dataclass(frozen=True)
+class DecisionRates:
+    """How the decisions of an :class:`EvidenceOptions` fare on labelled sequences.
 
-    Args:
-        sequences: per phone, its validation windows in time order (distances and the carrier's id, or
-            None when the carrier was not a candidate).
-        base: the thresholds to keep (default :class:`EvidenceOptions`).
+    Attributes:
+        coverage: share of windows with the carrier among the candidates that were decided MATCH.
+        match_accuracy: share of those MATCH decisions that named the carrier (None without any).
+        absent_false_match_rate: share of windows without the carrier (the rider-absent copies) decided MATCH.
+    """
 
-    First τ and δ of the single-window model (minimum NLL, each window also shown without its carrier);
-    then, because overlapping windows repeat much of the same evidence, λ and a factor on τ by minimum
-    NLL of the posterior that :class:`SequentialEvidence` gives each window's truth, over every sequence
-    and the same sequence with the carrier never in view. Returns the options and that NLL (nats/window).
+    coverage: float
+    match_accuracy: float | None
+    absent_false_match_rate: float
+
+
+def decision_rates(sequences: Sequence[Sequence[LabelledWindow]], options: EvidenceOptions) -> DecisionRates:
+    """Run each sequence (and its rider-absent copy) through :class:`SequentialEvidence` and count decisions."""
+    visible = matches = correct = absent = false = 0
+    for sequence in list(sequences) + _absent_sequences(sequences):
+        evidence = SequentialEvidence(options)
+        for window in sequence:
+            verdict = evidence.update(window.distances)
+            is_match = verdict.decision is Decision.MATCH
+            if window.carrier_track_id is None:
+                absent += 1
+                false += is_match
+            else:
+                visible += 1
+                matches += is_match
+                correct += is_match and verdict.track_id == window.carrier_track_id
+    return DecisionRates(matches / max(visible, 1), correct / matches if matches else None, false / max(absent, 1))
+
+
+def _absent_sequences(sequences: Sequence[Sequence[LabelledWindow]]) -> list[list[LabelledWindow]]:
+    """Each sequence as the camera would show it without the rider: the carrier left out of every window."""
+    out = []
+    for sequence in sequences:
+        windows = [LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None)
+                   for w in sequence if w.carrier_track_id is not None]
+        out.append([w for w in windows if w.distances])
+    return out
+
+
+def fit_evidence_options(sequences: Sequence[Sequence[LabelledWindow]], base: EvidenceOptions | None = None, *,
+                         min_match_accuracy: float = 0.95, max_absent_false_match_rate: float = 0.02,
+                         forgetting_grid: Sequence[float] = (0.2, 0.4, 0.6, 0.8, 0.9),
+                         temperature_scales: Sequence[float] = (0.35, 0.5, 0.7, 1.0, 1.4)) -> tuple[EvidenceOptions, float]:
+    """Fit the evidence on validation sequences (per phone, its windows in time order).
+
+    1. τ and δ of the single-window model by minimum NLL, each window also shown without its carrier
+       (the open set: the rider may be out of view).
+    2. Overlapping windows repeat much of the same evidence, so λ and a factor on τ are then chosen on the
+       sequences: the most MATCH decisions (coverage) whose accuracy is at least ``min_match_accuracy``
+       and whose false-match rate with the rider removed from view is at most
+       ``max_absent_false_match_rate``; if no setting meets both, the one with the lowest sequential NLL.
+
+    Returns the options (``base``'s thresholds kept) and their sequential NLL in nats per window.
     """
     windows = [w for sequence in sequences for w in sequence]
     single = fit(with_absent_copies(windows))
-    absent = [[LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None)
-               for w in sequence] for sequence in sequences]
-    sequences = [list(s) for s in sequences] + [[w for w in s if w.distances] for s in absent]
-    best: tuple[float, EvidenceOptions] | None = None
+    everything = [list(s) for s in sequences] + _absent_sequences(sequences)
+    candidates = []
     for forgetting in forgetting_grid:
         for scale in temperature_scales:
             options = replace(base or EvidenceOptions(), temperature=single.temperature * scale,
                               absent_distance=single.absent_distance, forgetting=forgetting)
-            nll = sequential_nll(sequences, options)
-            if best is None or nll < best[0]:
-                best = (nll, options)
-    assert best is not None
-    return best[1], best[0]
+            rates = decision_rates(sequences, options)
+            safe = (rates.match_accuracy is not None and rates.match_accuracy >= min_match_accuracy
+                    and rates.absent_false_match_rate <= max_absent_false_match_rate)
+            candidates.append((safe, rates.coverage if safe else 0.0, -sequential_nll(everything, options), options))
+    best = max(candidates, key=lambda c: c[:3])
+    return best[3], -best[2]
 
 
 def sequential_nll(sequences: Sequence[Sequence[LabelledWindow]], options: EvidenceOptions) -> float:
