@@ -219,6 +219,9 @@ def _summarise(out: Path, scene: Path, rider: str, rider_track: int, truth: Trut
         say(f"  nearest candidate was the rider in {sum(score.correct.values())} of {sum(score.eligible.values())} "
             "windows with the rider among 2 or more people")
         say(f"  rider in view to first correct match: {'never, in this run' if first is None else f'{first:.1f} s'}")
+        say("  (the vehicle says 'match' only once its evidence, calibrated on validation scenes to keep false matches"
+            " rare, reaches 0.8; before that it names the nearest person as 'uncertain', or says the rider is"
+            " 'not_visible' when every distance is above the open-set distance)")
     say(f"  {models_line}")
     if not usable:
         say("  no matching happened (no models): the phones, Zenoh, consent, receiver and perception ran end to end.")
