@@ -187,3 +187,12 @@ def test_the_fit_keeps_matches_accurate_and_rare_with_the_rider_absent():
     evidence, _ = fit_evidence_options(sequences)
     rates = decision_rates(sequences, evidence)
     assert rates.coverage > 0 and rates.match_accuracy >= 0.95 and rates.absent_false_match_rate <= 0.02
+
+
+def test_a_calibration_fitted_for_other_files_is_ignored(tiny_models):
+    card = read_card(tiny_models)
+    write_calibration(tiny_models, EvidenceOptions(temperature=0.5), {"model_files_sha256": {"x.onnx": "0"}})
+    with pytest.warns(UserWarning, match="other encoder files"):
+        assert read_calibration(tiny_models, card) is None
+    write_calibration(tiny_models, EvidenceOptions(temperature=0.5), {"model_files_sha256": card["files"]["sha256"]})
+    assert read_calibration(tiny_models, card).temperature == 0.5

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -75,22 +76,30 @@ class EngineOptions:
 
     @classmethod
     def for_models(cls, encoders: Encoders) -> EngineOptions:
-        """The card's settings with the calibration stored beside it, when there is one."""
-        return cls.from_card(encoders.card, read_calibration(encoders.folder))
+        """The card's settings with the calibration stored beside it, when it was fitted for these files."""
+        return cls.from_card(encoders.card, read_calibration(encoders.folder, encoders.card))
 
     def feature_options(self) -> FeatureOptions:
         return FeatureOptions(window_frames=self.window_frames, stride_frames=self.stride_frames,
                               min_track_frames=self.min_track_frames)
 
 
-def read_calibration(folder: str | Path) -> EvidenceOptions | None:
-    """The :class:`EvidenceOptions` in ``folder/matching.json``, or None when there is none."""
+def read_calibration(folder: str | Path, card: dict | None = None) -> EvidenceOptions | None:
+    """The :class:`EvidenceOptions` in ``folder/matching.json``, or None when there is none.
+
+    With ``card``, a calibration fitted for other encoder files (another export) is ignored with a
+    warning: its distances meant something else.
+    """
     path = Path(folder) / CALIBRATION_NAME
     if not path.is_file():
         return None
     document = json.loads(path.read_text())
     if document.get("format") != CALIBRATION_FORMAT:
         raise ValueError(f"{path}: not a {CALIBRATION_FORMAT} file")
+    fitted_for = document.get("model_files_sha256")
+    if card is not None and fitted_for is not None and fitted_for != card["files"].get("sha256"):
+        warnings.warn(f"{path} was fitted for other encoder files; using default, uncalibrated options", stacklevel=2)
+        return None
     return EvidenceOptions(**document["evidence"])
 
 

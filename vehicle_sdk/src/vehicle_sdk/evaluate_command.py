@@ -17,6 +17,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, read_card
 from vehicle_sdk.engine import fit_evidence_options, write_calibration
 from vehicle_sdk.evaluation import Score, format_table, score
 from vehicle_sdk.matching import Decision
@@ -165,8 +166,14 @@ def run(args: argparse.Namespace) -> int:
             print("evaluate: no window with candidates to calibrate on", file=sys.stderr)
             return 2
         evidence, nll = fit_evidence_options(sequences)
-        path = write_calibration(args.fit_calibration, evidence, {
-            "fitted_on": [str(f) for f in args.folders], "windows": windows, "sequential_nll_nats_per_window": nll})
+        meta: dict[str, object] = {"fitted_on": [str(f) for f in args.folders], "windows": windows,
+                                   "sequential_nll_nats_per_window": nll}
+        try:
+            meta["model_files_sha256"] = read_card(args.fit_calibration)["files"]["sha256"]
+        except (ModelsMissingError, ModelCardError):
+            print(f"evaluate: no valid model card in {args.fit_calibration}: the calibration is not tied to encoder "
+                  "files", file=sys.stderr)
+        path = write_calibration(args.fit_calibration, evidence, meta)
         summary["calibration"] = {"path": str(path), "temperature": evidence.temperature,
                                   "absent_distance": evidence.absent_distance, "forgetting": evidence.forgetting,
                                   "windows": windows}
