@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 PROJECTS := shared_proto phone_sdk vehicle_sdk training
 PYTEST_ARGS ?=
 
-.PHONY: setup perception-models demo test test-fast proto vectors bench clean
+.PHONY: setup perception-models demo test test-fast proto vectors clean
 
 $(STAMP): constraints.txt requirements-dev.txt $(foreach p,$(PROJECTS),$(p)/pyproject.toml)
 	$(PYTHON) -m venv $(VENV)
