@@ -88,7 +88,7 @@ class TrainConfig:
 
     margin_kappa: float = 1.0
     positive_weight: float = 0.1
-    epochs: int = 30
+    epochs: int = 40
     batch_size: int = 64
     learning_rate: float = 2e-3
     seed: int = 0
