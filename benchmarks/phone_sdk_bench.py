@@ -34,6 +34,7 @@ from phone_sdk.consent import BatchSealer, DeviceKey, create_grant, open_batch_k
 from phone_sdk.pipeline import ImuPipeline
 from phone_sdk.recording import read_tyrex_ios
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
+from phone_sdk.zenoh_config import session_config
 from rendezvous.v1 import common_pb2, consent_pb2
 from shared_proto.identity import vehicle_key_to_text
 from shared_proto.keys import ride_wildcard
@@ -94,13 +95,7 @@ def run_subscriber(args: argparse.Namespace) -> int:
     """The vehicle side: relay in front of a Zenoh peer that opens and decodes every batch; prints its counts."""
     zenoh_port = free_port()
     relay = CountingRelay(args.relay_port, zenoh_port)
-    config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
-    config.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{zenoh_port}"]))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("transport/link/tx/lease", "2000")
-    config.insert_json5("transport/unicast/open_timeout", "1000")
-    session = zenoh.open(config)
+    session = zenoh.open(session_config(listen=[f"tcp/127.0.0.1:{zenoh_port}"]))
     secret = X25519PrivateKey.from_private_bytes(bytes.fromhex(args.vehicle_secret))
     state: dict = {"key": None, "received": {}}
     done = threading.Event()

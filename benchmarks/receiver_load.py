@@ -49,18 +49,9 @@ def _ride_of(phone: int, args: argparse.Namespace) -> str:
 
 
 def _zenoh_config(listen: str | None = None, connect: str | None = None):
-    import zenoh
+    from phone_sdk.zenoh_config import session_config
 
-    config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
-    if listen:
-        config.insert_json5("listen/endpoints", f'["{listen}"]')
-    if connect:
-        config.insert_json5("connect/endpoints", f'["{connect}"]')
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("transport/link/tx/lease", "2000")
-    config.insert_json5("transport/unicast/open_timeout", "1000")
-    return config
+    return session_config(listen=[listen] if listen else (), connect=[connect] if connect else ())
 
 
 def run_swarm(args: argparse.Namespace) -> int:

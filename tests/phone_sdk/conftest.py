@@ -67,17 +67,8 @@ def free_port() -> int:
 
 def zenoh_peer(*, listen: str | None = None, connect: str | None = None):
     """A Zenoh peer session with the settings of ../shared/notes/zenoh.md (the vehicle's stand-in)."""
-    import json
-
     import zenoh
 
-    config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
-    if listen:
-        config.insert_json5("listen/endpoints", json.dumps([listen]))
-    if connect:
-        config.insert_json5("connect/endpoints", json.dumps([connect]))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("transport/link/tx/lease", "2000")
-    config.insert_json5("transport/unicast/open_timeout", "1000")
-    return zenoh.open(config)
+    from phone_sdk.zenoh_config import session_config
+
+    return zenoh.open(session_config(listen=[listen] if listen else (), connect=[connect] if connect else ()))

@@ -24,6 +24,7 @@ from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
 from phone_sdk.batch import decode_batch
 from phone_sdk.consent import ConsentError, open_batch_key, open_sealed_batch
+from phone_sdk.zenoh_config import session_config
 from rendezvous.v1 import clock_pb2, consent_pb2, imu_pb2
 from shared_proto.keys import clock_key, ride_wildcard
 
@@ -41,16 +42,7 @@ def main() -> int:
     args = parser.parse_args()
 
     secret = X25519PrivateKey.from_private_bytes(bytes.fromhex(args.vehicle_secret))
-    config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
-    if args.listen:
-        config.insert_json5("listen/endpoints", json.dumps(args.listen))
-    if args.connect:
-        config.insert_json5("connect/endpoints", json.dumps(args.connect))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("transport/link/tx/lease", "2000")
-    config.insert_json5("transport/unicast/open_timeout", "1000")
-    session = zenoh.open(config)
+    session = zenoh.open(session_config(listen=args.listen or (), connect=args.connect or ()))
 
     lock = threading.Lock()
     state = {"grant": None, "key": None, "pending": [], "wrong_key_opened": None}

@@ -11,7 +11,6 @@ key, so a vehicle that arrives late (or reconnects) still gets a full window.
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
@@ -41,6 +40,7 @@ from phone_sdk.filters import DEFAULT_CUTOFF_HZ
 from phone_sdk.grid import UniformImuSeries
 from phone_sdk.motion import MotionMonitor, MotionStatus
 from phone_sdk.pipeline import ImuPipeline, PipelineOptions
+from phone_sdk.zenoh_config import session_config
 from rendezvous.v1 import clock_pb2, common_pb2, match_pb2
 from shared_proto.contract import MAX_MESSAGE_BYTES
 from shared_proto.keys import alive_key, check_id, clock_key, grant_id_hex, grant_key, imu_key, match_key
@@ -121,17 +121,14 @@ class PhoneSenderOptions:
 
     def zenoh_config(self) -> zenoh.Config:
         """The session's config: the file's (if any) with the settings of ../shared/notes/zenoh.md."""
-        config = zenoh.Config.from_file(str(self.zenoh_config_file)) if self.zenoh_config_file else zenoh.Config()
-        config.insert_json5("mode", json.dumps(self.mode))
-        if self.connect_endpoints:
-            config.insert_json5("connect/endpoints", json.dumps(list(self.connect_endpoints)))
-        if self.listen_endpoints:
-            config.insert_json5("listen/endpoints", json.dumps(list(self.listen_endpoints)))
-        config.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
-        config.insert_json5("transport/link/tx/lease", str(self.lease_ms))
-        # Without it close() can wait 10 s on a half-open link (eclipse-zenoh/zenoh#2675).
-        config.insert_json5("transport/unicast/open_timeout", "1000")
-        return config
+        return session_config(
+            mode=self.mode,
+            listen=self.listen_endpoints,
+            connect=self.connect_endpoints,
+            lease_ms=self.lease_ms,
+            multicast_scouting=self.multicast_scouting,
+            config_file=self.zenoh_config_file,
+        )
 
 
 @dataclass

@@ -159,18 +159,9 @@ def wait_until(predicate, timeout_s: float = 10.0, interval_s: float = 0.02) -> 
 
 def zenoh_peer_config(listen: str | None = None, connect: str | None = None):
     """The settings of ../shared/notes/zenoh.md for one test session."""
-    import zenoh
+    from phone_sdk.zenoh_config import session_config
 
-    config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
-    if listen:
-        config.insert_json5("listen/endpoints", f'["{listen}"]')
-    if connect:
-        config.insert_json5("connect/endpoints", f'["{connect}"]')
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("transport/link/tx/lease", "2000")
-    config.insert_json5("transport/unicast/open_timeout", "1000")
-    return config
+    return session_config(listen=[listen] if listen else (), connect=[connect] if connect else ())
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,6 @@ peer sends can stop it.
 from __future__ import annotations
 
 import itertools
-import json
 import queue
 import threading
 import time
@@ -20,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
+from phone_sdk.zenoh_config import session_config
 from rendezvous.v1 import clock_pb2, common_pb2, match_pb2
 from shared_proto.contract import MAX_MESSAGE_BYTES
 from shared_proto.keys import alive_key, check_id, clock_key, grant_key, imu_key, match_key, ride_wildcard
@@ -76,17 +76,14 @@ class VehicleReceiverOptions:
 
     def zenoh_config(self) -> zenoh.Config:
         """The session's Zenoh config (the settings of ../shared/notes/zenoh.md over the file, if any)."""
-        config = zenoh.Config.from_file(str(self.zenoh_config_file)) if self.zenoh_config_file else zenoh.Config()
-        if self.mode is not None or self.zenoh_config_file is None:
-            config.insert_json5("mode", f'"{self.mode or "peer"}"')
-        if self.connect_endpoints:
-            config.insert_json5("connect/endpoints", json.dumps(list(self.connect_endpoints)))
-        if self.listen_endpoints:
-            config.insert_json5("listen/endpoints", json.dumps(list(self.listen_endpoints)))
-        config.insert_json5("scouting/multicast/enabled", "true" if self.multicast_scouting else "false")
-        config.insert_json5("transport/link/tx/lease", str(self.lease_ms))
-        config.insert_json5("transport/unicast/open_timeout", "1000")
-        return config
+        return session_config(
+            mode=self.mode,
+            listen=self.listen_endpoints,
+            connect=self.connect_endpoints,
+            lease_ms=self.lease_ms,
+            multicast_scouting=self.multicast_scouting,
+            config_file=self.zenoh_config_file,
+        )
 
 
 def _call_app(callback: Callable | None, *args: object) -> None:
