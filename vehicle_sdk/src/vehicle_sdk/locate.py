@@ -19,7 +19,7 @@ from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError
 from vehicle_sdk.engine import EngineOptions, MatchEngine, box_at
 from vehicle_sdk.features import PerceptionLog, read_feature_cache, window_features, window_starts
 from vehicle_sdk.imu_window import ImuWindow, imu_window_of_series
-from vehicle_sdk.perception.features_command import build_front_end
+from vehicle_sdk.perception.features_command import add_front_end_arguments, build_front_end
 from vehicle_sdk.perception.recording import Recording, RecordingError
 from vehicle_sdk.perception.sources import FrameSourceError
 from vehicle_sdk.results import WindowResult, write_results
@@ -30,17 +30,6 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--models", type=Path, default=None,
                         help="folder with model_card.json and the ONNX encoders (default: models/)")
     parser.add_argument("--precision", choices=["int8", "fp32"], default=None, help="default: the card's (int8)")
-
-
-def add_front_end_arguments(parser: argparse.ArgumentParser) -> None:
-    """The front-end choices of ``python -m vehicle_sdk features``, read by its ``build_front_end``."""
-    parser.add_argument("--detector", choices=["auto", "ssdlite", "yolo", "recorded"], default="auto",
-                        help="auto: the folder's detections.txt when it has one, else ssdlite")
-    parser.add_argument("--yolo-model", type=Path, help="YOLO-family ONNX file for --detector yolo")
-    parser.add_argument("--shoulders", choices=["auto", "blazepose", "keep"], default="auto",
-                        help="auto: keypoints.csv (or a pose-head detector's) when there, else BlazePose")
-    parser.add_argument("--detect-every", type=int, default=1, help="run the detector on every n-th frame")
-    parser.add_argument("--pose-every", type=int, default=1, help="run the pose model on every n-th frame")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -28,8 +28,8 @@ from phone_sdk.pipeline import process_csv
 from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError
 from vehicle_sdk.engine import MatchEngine
 from vehicle_sdk.live import LiveDecision, LiveMatcher, device_name, paced
-from vehicle_sdk.locate import add_front_end_arguments, add_model_arguments
-from vehicle_sdk.perception.features_command import build_front_end
+from vehicle_sdk.locate import add_model_arguments
+from vehicle_sdk.perception.features_command import add_front_end_arguments, build_front_end
 from vehicle_sdk.perception.recording import Recording, RecordingError
 from vehicle_sdk.perception.sources import CameraSource, FrameSourceError, VideoFileSource
 from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions

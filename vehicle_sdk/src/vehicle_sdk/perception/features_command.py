@@ -24,6 +24,17 @@ from vehicle_sdk.perception.sources import FrameSource, FrameSourceError, VideoF
 from vehicle_sdk.perception.trackers import RecordedTracks, Tracker, create_tracker, needs_tracker
 
 
+def add_front_end_arguments(parser: argparse.ArgumentParser) -> None:
+    """The front-end choices (detector, shoulders, rates) that :func:`build_front_end` reads."""
+    parser.add_argument("--detector", choices=["auto", "ssdlite", "yolo", "recorded"], default="auto",
+                        help="auto: the folder's detections.txt when it has one, else ssdlite")
+    parser.add_argument("--yolo-model", type=Path, help="YOLO-family ONNX file for --detector yolo")
+    parser.add_argument("--shoulders", choices=["auto", "blazepose", "keep"], default="auto",
+                        help="auto: keypoints.csv (or a pose-head detector's) when there, else BlazePose")
+    parser.add_argument("--detect-every", type=int, default=1, help="run the detector on every n-th frame")
+    parser.add_argument("--pose-every", type=int, default=1, help="run the pose model on every n-th frame")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "features",
@@ -35,13 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="cache file (.npz), or an existing folder to write <source name>.npz into "
                              "(default: RECORDING_DIR/features.npz)")
-    parser.add_argument("--detector", choices=["auto", "ssdlite", "yolo", "recorded"], default="auto",
-                        help="auto: the folder's detections.txt when it has one, else ssdlite")
-    parser.add_argument("--yolo-model", type=Path, help="YOLO-family ONNX file for --detector yolo")
-    parser.add_argument("--shoulders", choices=["auto", "blazepose", "keep"], default="auto",
-                        help="auto: keypoints.csv (or a pose-head detector's) when there, else BlazePose")
-    parser.add_argument("--detect-every", type=int, default=1, help="run the detector on every n-th frame")
-    parser.add_argument("--pose-every", type=int, default=1, help="run the pose model on every n-th frame")
+    add_front_end_arguments(parser)
     parser.add_argument("--window", type=int, default=150, help="window length T in frames")
     parser.add_argument("--stride", type=int, default=20, help="frames between window starts")
     parser.add_argument("--max-gap", type=int, default=15, help="longest occlusion gap interpolated, frames")
