@@ -6,7 +6,7 @@ For every scene of the dataset's ``val_*`` and ``test_*`` folders that has a ``f
 (``python -m training features`` made them with the vehicle SDK's front end), runs the matching engine
 (``vehicle_sdk.locate.locate``) with the given encoders. Then:
 
-1. fits the evidence (τ, δ, then λ and τ for the sequence) on the validation scenes' distances (``evaluate --fit-calibration``'s
+1. fits the evidence (τ_m, τ_g, δ and λ by sequential NLL, then the match threshold) on the validation scenes' distances (``evaluate --fit-calibration``'s
    fit), and decides the test scenes with them (``vehicle_sdk.engine.replay``);
 2. scores the test decisions with DESIGN.md's protocol: nearest-candidate accuracy per N, coverage and
    accuracy of ``match`` decisions, false matches in windows where the carrier is out of view, expected
@@ -26,17 +26,17 @@ import argparse
 import json
 import statistics
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from vehicle_sdk.encoders import Encoders
-from vehicle_sdk.engine import EngineOptions, MatchEngine, fit_evidence_options, replay
-from vehicle_sdk.evaluate_command import Truth, add_scores, score_folder, seconds_to_first_match
+from vehicle_sdk.engine import EngineOptions, MatchEngine, replay
+from vehicle_sdk.evaluate_command import Truth, add_scores, labelled_sequences, score_folder, seconds_to_first_match
 from vehicle_sdk.evaluation import Score, format_table
 from vehicle_sdk.features import read_feature_cache, window_features, window_starts
 from vehicle_sdk.locate import locate
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
-from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, reliability
+from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, fit_evidence, reliability
 from vehicle_sdk.perception.recording import Recording
 
 
@@ -54,18 +54,8 @@ def distances_of(folders: list[Path], engine: MatchEngine) -> dict[Path, list]:
 
 def sequences_of(results_by_scene: dict[Path, list]) -> list[list[LabelledWindow]]:
     """Per scene and phone, its windows with candidates in time order, labelled with the carrier (or None)."""
-    sequences = []
-    for folder, results in results_by_scene.items():
-        truth = Truth.read(folder)
-        per_device: dict[str, list[LabelledWindow]] = {}
-        for result in sorted(results, key=lambda r: (r.device, r.window_start_frame)):
-            carrier = truth.carrier_in(result)
-            if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
-                continue
-            per_device.setdefault(result.device, []).append(
-                LabelledWindow(result.distances, carrier if carrier in result.distances else None))
-        sequences += per_device.values()
-    return sequences
+    return [sequence for folder, results in results_by_scene.items()
+            for sequence in labelled_sequences(results, Truth.read(folder))]
 
 
 def pick_accuracy(tested: dict[Path, list], evidence: EvidenceOptions) -> tuple[float, int]:
@@ -121,9 +111,8 @@ def main() -> None:
     validation, test = scenes(args.dataset, "val"), scenes(args.dataset, "test")
     print(f"models: {encoders.describe()}")
     print(f"scenes with features: validation {len(validation)}, test {len(test)} (SIMULATED)")
-    evidence, nll = fit_evidence_options(sequences_of(distances_of(validation, engine)))
-    print(f"calibration on validation: tau={evidence.temperature:.4f} delta={evidence.absent_distance:.4f} "
-          f"lambda={evidence.forgetting} sequential nll={nll:.3f} nats/window")
+    evidence, nll = fit_evidence(sequences_of(distances_of(validation, engine)))
+    print(f"calibration on validation: {evidence} sequential nll={nll:.3f} nats/window")
     tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)))
     total, absent_total = Score(), Score()
     confidences, correct, first = [], [], []
@@ -152,8 +141,7 @@ def main() -> None:
         "pick_accuracy_sequential": pick_accuracy(tested, evidence),
         "pick_accuracy_single_window": pick_accuracy(tested, replace(evidence, forgetting=1e-9)),
         "pick_accuracy_sequential_lambda_0.8": pick_accuracy(tested, replace(evidence, forgetting=0.8)),
-        "calibration": {"temperature": evidence.temperature, "absent_distance": evidence.absent_distance,
-                        "forgetting": evidence.forgetting},
+        "calibration": asdict(evidence),
     }
     print(format_table({"engine (nearest candidate)": total}))
     print(json.dumps({k: v for k, v in summary.items() if k != "test"}, indent=2))

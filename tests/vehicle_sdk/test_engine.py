@@ -6,17 +6,13 @@ from vehicle_sdk.engine import (
     EngineOptions,
     MatchEngine,
     box_at,
-    decision_rates,
-    fit_evidence_options,
-    sequential_nll,
     read_calibration,
     replay,
     write_calibration,
 )
 from vehicle_sdk.features import PerceptionLogBuilder, TrackWindow
 from vehicle_sdk.imu_window import ImuWindow
-from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
-from vehicle_sdk.matching.calibration import LabelledWindow
+from vehicle_sdk.matching import Decision, EvidenceOptions
 
 
 class TableEncoders:
@@ -43,7 +39,8 @@ def _imu(moving=True, coverage=1.0):
     return ImuWindow(np.arange(450, dtype=np.int64), samples, gap)
 
 
-OPTIONS = EngineOptions(evidence=EvidenceOptions(temperature=0.1, absent_distance=1.0), calibrated=True)
+OPTIONS = EngineOptions(evidence=EvidenceOptions(margin_temperature=0.1, gate_temperature=0.1, absent_distance=1.0),
+                        calibrated=True)
 
 
 def test_a_consistently_nearest_track_becomes_a_match_over_windows():
@@ -105,46 +102,13 @@ def test_forget_drops_a_phones_evidence():
 
 def test_calibration_round_trips_beside_the_card(tmp_path):
     assert read_calibration(tmp_path) is None
-    evidence = EvidenceOptions(temperature=0.3, absent_distance=0.7)
+    evidence = EvidenceOptions(margin_temperature=0.3, absent_distance=0.7)
     write_calibration(tmp_path, evidence, {"windows": 3})
     assert read_calibration(tmp_path) == evidence
 
 
-def test_fit_puts_the_open_set_distance_between_carriers_and_others():
-    rng = np.random.default_rng(4)
-    sequences = [[LabelledWindow({1: float(rng.normal(0.3, 0.05)), 2: float(rng.normal(1.0, 0.05)),
-                                  3: float(rng.normal(1.0, 0.05))}, 1) for _ in range(15)] for _ in range(4)]
-    evidence, nll = fit_evidence_options(sequences)
-    assert 0.3 < evidence.absent_distance < 1.0 and np.isfinite(nll)
-    assert sequential_nll(sequences, evidence) == pytest.approx(nll, rel=0.5)
-
-
-def test_fitted_sequential_confidences_are_calibrated_on_noisy_windows():
-    """Carrier nearest 70 % of the time in single windows: after fitting, MATCH decisions are right about as
-    often as their confidence says, and much more often than one window's nearest candidate."""
-    rng = np.random.default_rng(5)
-
-    def sequence():
-        return [LabelledWindow({1: float(rng.normal(0.5, 0.15)), 2: float(rng.normal(0.7, 0.15))}, 1)
-                for _ in range(20)]
-
-    evidence, _ = fit_evidence_options([sequence() for _ in range(10)])
-    hits = confidences = 0.0
-    matches = 0
-    for _ in range(30):
-        state = SequentialEvidence(evidence)
-        for window in sequence():
-            verdict = state.update(window.distances)
-            if verdict.decision is Decision.MATCH:
-                matches += 1
-                hits += verdict.track_id == 1
-                confidences += verdict.confidence
-    assert matches > 50
-    assert abs(hits / matches - confidences / matches) < 0.1
-
-
 def test_options_come_from_the_card_and_the_calibration_beside_it(tiny_models):
-    write_calibration(tiny_models, EvidenceOptions(temperature=0.5, absent_distance=2.0), {})
+    write_calibration(tiny_models, EvidenceOptions(margin_temperature=0.5, absent_distance=2.0), {})
     options = EngineOptions.for_models(Encoders.load(tiny_models))
     assert options.calibrated and options.evidence.absent_distance == 2.0
     assert options.min_track_frames == read_card(tiny_models)["window"]["min_track_frames"]
@@ -170,7 +134,7 @@ def test_box_at_takes_the_last_sighting_and_scales():
 def test_replay_decides_stored_distances_again_and_can_hide_the_rider():
     encoders = TableEncoders()
     encoders.table = {1: 0.3, 2: 1.4}
-    engine = MatchEngine(encoders, EngineOptions(evidence=EvidenceOptions(temperature=10.0, absent_distance=1.0)))
+    engine = MatchEngine(encoders, EngineOptions(evidence=EvidenceOptions(margin_temperature=10.0, gate_temperature=10.0, absent_distance=1.0)))
     stored = [engine.decide("rider", 20 * w, [_track(1), _track(2)], _imu()).result for w in range(5)]
     assert all(r.decision is not Decision.MATCH for r in stored)  # τ = 10: never sure
     again = replay(stored, OPTIONS.evidence)
@@ -180,19 +144,20 @@ def test_replay_decides_stored_distances_again_and_can_hide_the_rider():
     assert hidden[-1].decision is Decision.NOT_VISIBLE
 
 
-def test_the_fit_keeps_matches_accurate_and_rare_with_the_rider_absent():
-    rng = np.random.default_rng(6)
-    sequences = [[LabelledWindow({1: float(rng.normal(0.6, 0.2)), 2: float(rng.normal(0.9, 0.2)),
-                                  3: float(rng.normal(0.9, 0.2))}, 1) for _ in range(15)] for _ in range(8)]
-    evidence, _ = fit_evidence_options(sequences)
-    rates = decision_rates(sequences, evidence)
-    assert rates.coverage > 0 and rates.match_accuracy >= 0.95 and rates.absent_false_match_rate <= 0.02
-
-
 def test_a_calibration_fitted_for_other_files_is_ignored(tiny_models):
     card = read_card(tiny_models)
-    write_calibration(tiny_models, EvidenceOptions(temperature=0.5), {"model_files_sha256": {"x.onnx": "0"}})
+    write_calibration(tiny_models, EvidenceOptions(margin_temperature=0.5), {"model_files_sha256": {"x.onnx": "0"}})
     with pytest.warns(UserWarning, match="other encoder files"):
         assert read_calibration(tiny_models, card) is None
-    write_calibration(tiny_models, EvidenceOptions(temperature=0.5), {"model_files_sha256": card["files"]["sha256"]})
-    assert read_calibration(tiny_models, card).temperature == 0.5
+    write_calibration(tiny_models, EvidenceOptions(margin_temperature=0.5), {"model_files_sha256": card["files"]["sha256"]})
+    assert read_calibration(tiny_models, card).margin_temperature == 0.5
+
+
+def test_a_calibration_of_another_evidence_model_is_ignored_and_a_foreign_file_refused(tiny_models):
+    path = tiny_models / "matching.json"
+    path.write_text('{"format": "rendezvous-matching/1", "evidence": {"temperature": 0.7}}')
+    with pytest.warns(UserWarning, match="another evidence model"):
+        assert read_calibration(tiny_models) is None
+    path.write_text('{"format": "something-else/1"}')
+    with pytest.raises(ValueError):
+        read_calibration(tiny_models)

@@ -82,7 +82,7 @@ class TableEncoders:
 
 
 def _matcher(clock):
-    engine = MatchEngine(TableEncoders(), EngineOptions(evidence=EvidenceOptions(temperature=0.1, absent_distance=1.0)))
+    engine = MatchEngine(TableEncoders(), EngineOptions(evidence=EvidenceOptions(margin_temperature=0.1, gate_temperature=0.1, absent_distance=1.0)))
     return LiveMatcher(FakeReceiver(), FakeFrontEnd(), engine, settle_ms=500, now_utc_ns=clock)
 
 

@@ -1,55 +1,73 @@
 import numpy as np
 import pytest
 
+from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
 from vehicle_sdk.matching import calibration
 from vehicle_sdk.matching.calibration import LabelledWindow
 
 
-def _windows(seed: int, count: int) -> list[LabelledWindow]:
-    """Carrier distances ~ N(0.5, 0.15), others ~ N(1.2, 0.2), 2–5 candidates."""
-    rng = np.random.default_rng(seed)
-    windows = []
-    for _ in range(count):
-        n = int(rng.integers(2, 6))
-        distances = {track: float(rng.normal(1.2, 0.2)) for track in range(1, n)}
-        distances[0] = float(rng.normal(0.5, 0.15))
-        windows.append(LabelledWindow(distances, 0))
-    return windows
+def _sequence(rng, windows=15, carrier=(0.6, 0.2), others=(0.9, 0.2), count=3, shift=0.0):
+    """One phone's windows: the carrier (track 1) and ``count - 1`` others, every distance moved by ``shift``."""
+    return [LabelledWindow({1: float(rng.normal(*carrier)) + shift,
+                            **{t: float(rng.normal(*others)) + shift for t in range(2, count + 1)}}, 1)
+            for _ in range(windows)]
 
 
-def test_fit_places_the_open_set_distance_between_carriers_and_others() -> None:
-    fitted = calibration.fit(calibration.with_absent_copies(_windows(0, 300)))
-    assert 0.5 < fitted.absent_distance < 1.2
-    assert fitted.temperature > 0
-    worse = calibration.window_nll(calibration.with_absent_copies(_windows(0, 300)), fitted.temperature * 5, 2.0)
-    assert fitted.negative_log_likelihood < worse
+def test_absent_copies_leave_the_carrier_out_and_drop_emptied_windows() -> None:
+    sequence = [LabelledWindow({0: 0.4, 1: 1.0, 2: 1.1}, 0), LabelledWindow({3: 1.0}, 3), LabelledWindow({4: 2.0}, None)]
+    assert calibration.absent_sequences([sequence]) == [[LabelledWindow({1: 1.0, 2: 1.1}, None)]]
 
 
-def test_absent_copies_leave_the_carrier_out() -> None:
-    window = LabelledWindow({0: 0.4, 1: 1.0, 2: 1.1}, 0)
-    extended = calibration.with_absent_copies([window, LabelledWindow({3: 1.0}, 3)])
-    assert extended[-1] == LabelledWindow({1: 1.0, 2: 1.1}, None)
-    assert len(extended) == 3
+def test_the_fit_keeps_matches_accurate_and_rare_with_the_rider_absent() -> None:
+    rng = np.random.default_rng(6)
+    sequences = [_sequence(rng) for _ in range(8)]
+    evidence, nll = calibration.fit_evidence(sequences)
+    rates = calibration.decision_rates(sequences, evidence)
+    assert rates.coverage > 0 and rates.match_accuracy >= 0.95 and rates.absent_false_match_rate <= 0.02
+    assert np.isfinite(nll)
+    assert calibration.sequential_nll(sequences + calibration.absent_sequences(sequences), evidence) == pytest.approx(nll)
 
 
-def test_fitted_single_window_confidences_are_reliable_on_fresh_windows() -> None:
-    fitted = calibration.fit(calibration.with_absent_copies(_windows(1, 300)))
-    confidences, correct = [], []
-    for window in _windows(2, 400):
-        tracks = list(window.distances)
-        logits = np.array([(fitted.absent_distance - window.distances[t]) / fitted.temperature for t in tracks] + [0.0])
-        probabilities = np.exp(logits - logits.max())
-        probabilities /= probabilities.sum()
-        best = int(np.argmax(probabilities[:-1]))
-        confidences.append(float(probabilities[best]))
-        correct.append(tracks[best] == window.carrier_track_id)
-    table = calibration.reliability(confidences, correct, bins=5)
-    assert sum(b.count for b in table) == 400
-    assert calibration.expected_calibration_error(table) < 0.1
+def test_the_fit_finds_matches_when_distances_shift_from_phone_to_phone() -> None:
+    """Each phone's distances sit at its own level (0 to 1.2 higher): the margin still names the carrier."""
+    rng = np.random.default_rng(7)
+    sequences = [_sequence(rng, carrier=(0.5, 0.15), others=(1.0, 0.15), shift=shift) for shift in np.linspace(0, 1.2, 8)]
+    evidence, _ = calibration.fit_evidence(sequences)
+    fresh = [_sequence(rng, carrier=(0.5, 0.15), others=(1.0, 0.15), shift=shift) for shift in np.linspace(0, 1.2, 8)]
+    rates = calibration.decision_rates(fresh, evidence)
+    assert rates.coverage > 0.3 and rates.match_accuracy >= 0.95
 
 
-def test_reliability_refuses_mismatched_lengths_and_empty_fit() -> None:
+def test_fitted_sequential_confidences_are_calibrated_on_fresh_noisy_windows() -> None:
+    """Carrier nearest about 70 % of the time in single windows: after fitting, the named track is right about
+    as often as its confidence says."""
+    rng = np.random.default_rng(5)
+    evidence, _ = calibration.fit_evidence([_sequence(rng, 20, (0.5, 0.15), (0.7, 0.15), 2) for _ in range(12)])
+    scored = [o for o in calibration.outcomes([_sequence(rng, 20, (0.5, 0.15), (0.7, 0.15), 2) for _ in range(30)],
+                                              evidence)]
+    table = calibration.reliability([o.confidence for o in scored], [o.track_id == 1 for o in scored], bins=5)
+    assert calibration.expected_calibration_error(table) < 0.12
+
+
+def test_no_setting_meeting_the_targets_leaves_the_strictest_threshold() -> None:
+    rng = np.random.default_rng(8)
+    coin_flips = [_sequence(rng, carrier=(1.0, 0.3), others=(1.0, 0.3)) for _ in range(4)]
+    evidence, _ = calibration.fit_evidence(coin_flips)
+    assert evidence.match_probability == calibration.MATCH_THRESHOLDS[-1]
+
+
+def test_fit_refuses_windows_without_candidates_and_reliability_mismatched_lengths() -> None:
+    with pytest.raises(ValueError):
+        calibration.fit_evidence([[LabelledWindow({}, None)]])
     with pytest.raises(ValueError):
         calibration.reliability([0.5], [True, False])
-    with pytest.raises(ValueError):
-        calibration.fit([])
+
+
+def test_outcomes_replay_what_sequential_evidence_decides() -> None:
+    options = EvidenceOptions(margin_temperature=0.2, gate_temperature=0.2, absent_distance=1.0)
+    sequence = [LabelledWindow({1: 0.5, 2: 0.9}, 1)] * 5
+    state = SequentialEvidence(options)
+    verdicts = [state.update(w.distances) for w in sequence]
+    scored = calibration.outcomes([sequence], options)
+    assert [o.confidence for o in scored] == [v.confidence for v in verdicts]
+    assert verdicts[-1].decision is Decision.MATCH

@@ -5,18 +5,38 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
+from vehicle_sdk.matching.evidence import margin_gains
 
-OPTIONS = EvidenceOptions(temperature=0.5, absent_distance=1.0, forgetting=0.8, match_probability=0.8)
+OPTIONS = EvidenceOptions(margin_temperature=0.2, gate_temperature=0.2, absent_distance=1.0, forgetting=0.8,
+                          match_probability=0.8)
 
 
 def test_a_consistently_nearest_track_becomes_a_match_sooner_than_one_window_allows() -> None:
     evidence = SequentialEvidence(OPTIONS)
-    window = {1: 0.6, 2: 0.9, 3: 1.1}
+    window = {1: 0.6, 2: 0.7, 3: 1.1}
     first = evidence.update(window)
     assert first.track_id == 1 and first.decision is Decision.UNCERTAIN
     verdicts = [evidence.update(window) for _ in range(4)]
     assert verdicts[-1].decision is Decision.MATCH
     assert verdicts[-1].confidence > first.confidence
+
+
+def test_which_one_does_not_depend_on_a_shift_of_every_distance() -> None:
+    """A phone whose distances all sit higher (carried differently) still gets its nearest track named, with
+    the same share of the in-view odds: the margin, not the level, says which one."""
+    near, far = SequentialEvidence(OPTIONS), SequentialEvidence(OPTIONS)
+    for _ in range(6):
+        low = near.update({1: 0.6, 2: 0.9})
+        high = far.update({1: 1.6, 2: 1.9})
+    assert low.track_id == high.track_id == 1
+    assert low.posteriors[1] / low.posteriors[2] == pytest.approx(high.posteriors[1] / high.posteriors[2])
+    assert high.absent_probability > low.absent_probability
+
+
+def test_margins_reward_the_nearest_and_charge_the_others_their_gap() -> None:
+    assert margin_gains({1: 0.5, 2: 0.8, 3: 1.0}) == pytest.approx({1: 0.3, 2: -0.3, 3: -0.5})
+    assert margin_gains({7: 0.4}) == {7: 0.0}
+    assert margin_gains({1: 0.5, 2: 0.5}) == {1: 0.0, 2: 0.0}
 
 
 def test_nobody_near_means_not_visible_and_never_a_forced_pick() -> None:
@@ -32,9 +52,18 @@ def test_a_track_that_just_appeared_starts_neutral_not_favoured() -> None:
     evidence = SequentialEvidence(OPTIONS)
     for _ in range(5):
         evidence.update({1: 0.5, 2: 1.2})
-    verdict = evidence.update({1: 0.5, 2: 1.2, 9: 0.95})
+    verdict = evidence.update({1: 0.5, 2: 1.2, 9: 0.55})
     assert verdict.track_id == 1
     assert verdict.posteriors[9] < verdict.posteriors[1]
+
+
+def test_a_long_seen_track_gains_no_presence_from_time_alone() -> None:
+    """The gate averages distances: a track at δ for many windows is no surer to be the rider than after one."""
+    evidence = SequentialEvidence(OPTIONS)
+    first = evidence.update({1: 1.0})
+    for _ in range(20):
+        last = evidence.update({1: 1.0})
+    assert first.absent_probability == pytest.approx(0.5) and last.absent_probability == pytest.approx(0.5)
 
 
 def test_low_motion_windows_add_no_evidence_and_are_never_matches() -> None:
@@ -42,7 +71,8 @@ def test_low_motion_windows_add_no_evidence_and_are_never_matches() -> None:
     for _ in range(5):
         verdict = evidence.update({1: 0.1, 2: 2.0}, sufficient_motion=False)
         assert verdict.decision is Decision.INSUFFICIENT_MOTION
-    assert evidence.update({1: 1.0, 2: 1.0}).confidence == pytest.approx(1 / 3)
+    # Two tracks at δ: even odds of being in view, shared evenly.
+    assert evidence.update({1: 1.0, 2: 1.0}).confidence == pytest.approx(1 / 4)
 
 
 def test_evidence_follows_identities_and_old_mistakes_fade() -> None:
@@ -61,7 +91,17 @@ def test_no_candidates_is_not_visible_and_non_finite_distances_are_ignored() -> 
     assert verdict.track_id is None and verdict.decision is Decision.NOT_VISIBLE
 
 
-@pytest.mark.parametrize("bad", [dict(temperature=0), dict(forgetting=0), dict(forgetting=1.5), dict(match_probability=0)])
+def test_reset_forgets_everything() -> None:
+    evidence = SequentialEvidence(OPTIONS)
+    first = evidence.update({1: 0.4, 2: 1.0})
+    for _ in range(5):
+        evidence.update({1: 0.4, 2: 1.0})
+    evidence.reset()
+    assert evidence.update({1: 0.4, 2: 1.0}) == first
+
+
+@pytest.mark.parametrize("bad", [dict(margin_temperature=0), dict(gate_temperature=-1), dict(forgetting=0),
+                                 dict(forgetting=1.0), dict(match_probability=0), dict(absent_distance=math.nan)])
 def test_options_out_of_range_are_refused(bad) -> None:
     with pytest.raises(ValueError):
         EvidenceOptions(**bad)

@@ -10,16 +10,15 @@ rider may be out of view, so no pick is forced). A phone that barely moved gets
 The engine is pure over arrays (features, IMU windows, encoders); the offline command and the live
 loop feed it (:mod:`vehicle_sdk.locate`, :mod:`vehicle_sdk.live`).
 
-The open-set parameters (τ, δ and the thresholds) are fitted on validation windows
-(:func:`fit_evidence_options`) and stored as ``matching.json`` beside the model card.
+The evidence's parameters and the match threshold are fitted on validation sequences
+(:func:`vehicle_sdk.matching.calibration.fit_evidence`) and stored as ``matching.json`` beside the model card.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import warnings
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -31,11 +30,10 @@ from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow
 from vehicle_sdk.imu_window import WINDOW_SAMPLES, ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence, WindowVerdict
-from vehicle_sdk.matching.calibration import LabelledWindow, fit, with_absent_copies
 from vehicle_sdk.results import WindowResult
 
 CALIBRATION_NAME = "matching.json"
-CALIBRATION_FORMAT = "rendezvous-matching/1"
+CALIBRATION_FORMAT = "rendezvous-matching/2"
 # Below this share of measured IMU samples a window says nothing about the phone (as in training).
 MIN_IMU_COVERAGE = 0.9
 
@@ -88,13 +86,19 @@ def read_calibration(folder: str | Path, card: dict | None = None) -> EvidenceOp
     """The :class:`EvidenceOptions` in ``folder/matching.json``, or None when there is none.
 
     With ``card``, a calibration fitted for other encoder files (another export) is ignored with a
-    warning: its distances meant something else.
+    warning: its distances meant something else. So is one of another ``rendezvous-matching`` version
+    (another evidence model); anything else raises ValueError.
     """
     path = Path(folder) / CALIBRATION_NAME
     if not path.is_file():
         return None
     document = json.loads(path.read_text())
-    if document.get("format") != CALIBRATION_FORMAT:
+    found = str(document.get("format", ""))
+    if found != CALIBRATION_FORMAT:
+        if found.startswith("rendezvous-matching/"):
+            warnings.warn(f"{path} is {found}, fitted for another evidence model; using default, uncalibrated "
+                          "options (refit it with `vehicle_sdk evaluate --fit-calibration`)", stacklevel=2)
+            return None
         raise ValueError(f"{path}: not a {CALIBRATION_FORMAT} file")
     fitted_for = document.get("model_files_sha256")
     if card is not None and fitted_for is not None and fitted_for != card["files"].get("sha256"):
@@ -110,94 +114,6 @@ def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mappi
                 "evidence": asdict(evidence), **meta}
     path.write_text(json.dumps(document, indent=2) + "\n")
     return path
-
-
-@dataclass(frozen=True)
-class DecisionRates:
-    """How the decisions of an :class:`EvidenceOptions` fare on labelled sequences.
-
-    Attributes:
-        coverage: share of windows with the carrier among the candidates that were decided MATCH.
-        match_accuracy: share of those MATCH decisions that named the carrier (None without any).
-        absent_false_match_rate: share of windows without the carrier (the rider-absent copies) decided MATCH.
-    """
-
-    coverage: float
-    match_accuracy: float | None
-    absent_false_match_rate: float
-
-
-def decision_rates(sequences: Sequence[Sequence[LabelledWindow]], options: EvidenceOptions) -> DecisionRates:
-    """Run each sequence (and its rider-absent copy) through :class:`SequentialEvidence` and count decisions."""
-    visible = matches = correct = absent = false = 0
-    for sequence in list(sequences) + _absent_sequences(sequences):
-        evidence = SequentialEvidence(options)
-        for window in sequence:
-            verdict = evidence.update(window.distances)
-            is_match = verdict.decision is Decision.MATCH
-            if window.carrier_track_id is None:
-                absent += 1
-                false += is_match
-            else:
-                visible += 1
-                matches += is_match
-                correct += is_match and verdict.track_id == window.carrier_track_id
-    return DecisionRates(matches / max(visible, 1), correct / matches if matches else None, false / max(absent, 1))
-
-
-def _absent_sequences(sequences: Sequence[Sequence[LabelledWindow]]) -> list[list[LabelledWindow]]:
-    """Each sequence as the camera would show it without the rider: the carrier left out of every window."""
-    out = []
-    for sequence in sequences:
-        windows = [LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None)
-                   for w in sequence if w.carrier_track_id is not None]
-        out.append([w for w in windows if w.distances])
-    return out
-
-
-def fit_evidence_options(sequences: Sequence[Sequence[LabelledWindow]], base: EvidenceOptions | None = None, *,
-                         min_match_accuracy: float = 0.95, max_absent_false_match_rate: float = 0.02,
-                         forgetting_grid: Sequence[float] = (0.2, 0.4, 0.6, 0.8, 0.9),
-                         temperature_scales: Sequence[float] = (0.35, 0.5, 0.7, 1.0, 1.4)) -> tuple[EvidenceOptions, float]:
-    """Fit the evidence on validation sequences (per phone, its windows in time order).
-
-    1. τ and δ of the single-window model by minimum NLL, each window also shown without its carrier
-       (the open set: the rider may be out of view).
-    2. Overlapping windows repeat much of the same evidence, so λ and a factor on τ are then chosen on the
-       sequences: the most MATCH decisions (coverage) whose accuracy is at least ``min_match_accuracy``
-       and whose false-match rate with the rider removed from view is at most
-       ``max_absent_false_match_rate``; if no setting meets both, the one with the lowest sequential NLL.
-
-    Returns the options (``base``'s thresholds kept) and their sequential NLL in nats per window.
-    """
-    windows = [w for sequence in sequences for w in sequence]
-    single = fit(with_absent_copies(windows))
-    everything = [list(s) for s in sequences] + _absent_sequences(sequences)
-    candidates = []
-    for forgetting in forgetting_grid:
-        for scale in temperature_scales:
-            options = replace(base or EvidenceOptions(), temperature=single.temperature * scale,
-                              absent_distance=single.absent_distance, forgetting=forgetting)
-            rates = decision_rates(sequences, options)
-            safe = (rates.match_accuracy is not None and rates.match_accuracy >= min_match_accuracy
-                    and rates.absent_false_match_rate <= max_absent_false_match_rate)
-            candidates.append((safe, rates.coverage if safe else 0.0, -sequential_nll(everything, options), options))
-    best = max(candidates, key=lambda c: c[:3])
-    return best[3], -best[2]
-
-
-def sequential_nll(sequences: Sequence[Sequence[LabelledWindow]], options: EvidenceOptions) -> float:
-    """Mean −log posterior of the truth (the carrier, or "not in view") over every window of every sequence."""
-    total, count = 0.0, 0
-    for sequence in sequences:
-        evidence = SequentialEvidence(options)
-        for window in sequence:
-            verdict = evidence.update(window.distances)
-            truth = (verdict.posteriors.get(window.carrier_track_id, 0.0) if window.carrier_track_id is not None
-                     else verdict.absent_probability)
-            total -= math.log(max(truth, 1e-12))
-            count += 1
-    return total / max(count, 1)
 
 
 def box_at(log: PerceptionLog, track_id: int, frame: int, scale_xy: tuple[float, float] = (1.0, 1.0)) -> tuple[float, float, float, float] | None:

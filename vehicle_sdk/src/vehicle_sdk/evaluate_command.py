@@ -4,7 +4,7 @@ Scores with DESIGN.md's protocol (``vehicle_sdk.evaluation``): nearest-candidate
 candidates, coverage and accuracy of ``match`` decisions, the false-match rate in windows where the
 carrier is out of view; beside them the calibration of confidences (expected calibration error) and the
 time from the carrier's first sighting to the first correct ``match``. With ``--fit-calibration DIR`` the
-folders are validation data: the open-set parameters are fitted on their distances and written to
+folders are validation data: the evidence's parameters and the match threshold are fitted on their distances and written to
 ``DIR/matching.json`` (beside the model card), where ``locate`` and ``run`` read them.
 """
 
@@ -13,15 +13,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Iterable, Sequence
 
 from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, read_card
-from vehicle_sdk.engine import fit_evidence_options, write_calibration
+from vehicle_sdk.engine import write_calibration
 from vehicle_sdk.evaluation import Score, format_table, score
 from vehicle_sdk.matching import Decision
-from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, reliability
+from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, fit_evidence, reliability
 from vehicle_sdk.results import ResultsFormatError, WindowResult, read_results
 
 
@@ -102,6 +102,22 @@ def score_folder(results: Iterable[WindowResult], truth: Truth) -> Score:
     return total
 
 
+def labelled_sequences(results: Sequence[WindowResult], truth: Truth) -> list[list[LabelledWindow]]:
+    """Per device with truth, its moving windows with candidates in time order, labelled with the carrier.
+
+    The label is ``None`` where the carrier is not among the candidates (out of view): what calibration
+    needs to learn "not in view".
+    """
+    per_device: dict[str, list[LabelledWindow]] = {}
+    for result in sorted(results, key=lambda r: (r.device, r.window_start_frame)):
+        carrier = truth.carrier_in(result)
+        if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
+            continue
+        per_device.setdefault(result.device, []).append(
+            LabelledWindow(result.distances, carrier if carrier in result.distances else None))
+    return list(per_device.values())
+
+
 def seconds_to_first_match(results: Sequence[WindowResult], truth: Truth, fps: float) -> dict[str, float | None]:
     """Per device: from the carrier's first sighting to the end frame of the first correct ``match``, s."""
     out: dict[str, float | None] = {}
@@ -142,17 +158,13 @@ def run(args: argparse.Namespace) -> int:
         add_scores(total, score_folder(results, truth))
         for device, seconds in seconds_to_first_match(results, truth, fps).items():
             first_match[f"{folder.name}/{device}"] = seconds
-        per_device: dict[str, list[LabelledWindow]] = {}
-        for result in sorted(results, key=lambda r: (r.device, r.window_start_frame)):
+        for result in results:
             carrier = truth.carrier_in(result)
-            if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
-                continue
-            visible = carrier in result.distances
-            per_device.setdefault(result.device, []).append(LabelledWindow(result.distances, carrier if visible else None))
-            if visible and len(result.distances) >= 2:
+            if (carrier in result.distances and len(result.distances) >= 2
+                    and result.decision is not Decision.INSUFFICIENT_MOTION):
                 confidences.append(result.confidence)
                 correct.append(result.track_id == carrier)
-        sequences += per_device.values()
+        sequences += labelled_sequences(results, truth)
     for line in skipped:
         print(f"evaluate: skipped {line}", file=sys.stderr)
     table = reliability(confidences, correct) if confidences else []
@@ -165,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
         if not windows:
             print("evaluate: no window with candidates to calibrate on", file=sys.stderr)
             return 2
-        evidence, nll = fit_evidence_options(sequences)
+        evidence, nll = fit_evidence(sequences)
         meta: dict[str, object] = {"fitted_on": [str(f) for f in args.folders], "windows": windows,
                                    "sequential_nll_nats_per_window": nll}
         try:
@@ -174,9 +186,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"evaluate: no valid model card in {args.fit_calibration}: the calibration is not tied to encoder "
                   "files", file=sys.stderr)
         path = write_calibration(args.fit_calibration, evidence, meta)
-        summary["calibration"] = {"path": str(path), "temperature": evidence.temperature,
-                                  "absent_distance": evidence.absent_distance, "forgetting": evidence.forgetting,
-                                  "windows": windows}
+        summary["calibration"] = {"path": str(path), **asdict(evidence), "windows": windows}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

@@ -1,17 +1,33 @@
-"""Fitting the open-set rule and the temperature on validation windows, and checking confidences.
+"""Fitting the sequential evidence on validation sequences, and checking its confidences.
 
-A validation window is the candidates' distances and the true carrier's track id. Windows where
-the rider is out of view are made from the same windows by leaving the carrier out of the
-candidates — which is exactly what the camera shows when the rider is not in it — so calibration
-needs no extra data.
+A validation sequence is one phone's windows in time order, each with the candidates' distances and
+the true carrier's track id (``None`` when the carrier is not a candidate). Sequences where the
+rider is out of view are made from the same ones by leaving the carrier out of every window —
+exactly what the camera shows when the rider is not in it — so calibration needs no extra data.
+
+The fit has two steps, and keeps them apart on purpose:
+
+1. the evidence's parameters (τ_m, τ_g, δ, λ) by minimum sequential negative log-likelihood of the
+   truth (the carrier, or "not in view" for the rider-absent copies), so that posteriors mean what
+   they say;
+2. the match threshold: the lowest posterior at which MATCH decisions on the validation sequences
+   are right at least ``min_match_accuracy`` of the time and the rider-absent copies are decided
+   MATCH at most ``max_absent_false_match_rate`` of the time.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import Mapping, Sequence
 
 import numpy as np
+
+from vehicle_sdk.matching.decisions import Decision
+from vehicle_sdk.matching.evidence import EvidenceOptions, SequentialEvidence, decision_for
+
+FORGETTING_GRID = (0.3, 0.5, 0.7, 0.8, 0.9, 0.95)
+MATCH_THRESHOLDS = tuple(np.round(np.arange(0.5, 0.995, 0.01), 2))
 
 
 @dataclass(frozen=True)
@@ -27,66 +43,128 @@ class LabelledWindow:
     carrier_track_id: int | None
 
 
+Sequences = Sequence[Sequence[LabelledWindow]]
+
+
+def absent_sequences(sequences: Sequences) -> list[list[LabelledWindow]]:
+    """Each sequence as the camera would show it without the rider: the carrier left out of every window."""
+    out = []
+    for sequence in sequences:
+        windows = [LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None)
+                   for w in sequence if w.carrier_track_id is not None]
+        out.append([w for w in windows if w.distances])
+    return out
+
+
 @dataclass(frozen=True)
-class Calibration:
-    """The fitted single-window model. ``negative_log_likelihood`` is per window, in nats."""
+class Outcome:
+    """One window's verdict against its truth, for scoring decisions at any match threshold."""
 
-    temperature: float
-    absent_distance: float
-    negative_log_likelihood: float
-
-
-def with_absent_copies(windows: Sequence[LabelledWindow]) -> list[LabelledWindow]:
-    """``windows`` plus, for each with a visible carrier and another candidate, a copy without it."""
-    extended = list(windows)
-    for window in windows:
-        if window.carrier_track_id is not None and len(window.distances) > 1:
-            others = {t: d for t, d in window.distances.items() if t != window.carrier_track_id}
-            extended.append(LabelledWindow(others, None))
-    return extended
+    carrier_track_id: int | None
+    track_id: int | None
+    confidence: float
+    absent_probability: float
+    truth_probability: float
 
 
-def window_nll(windows: Sequence[LabelledWindow], temperature: float, absent_distance: float) -> float:
-    """Mean negative log-likelihood of the truth under the single-window open-set softmax."""
-    total = 0.0
-    for window in windows:
-        tracks = list(window.distances)
-        logits = np.array([(absent_distance - window.distances[t]) / temperature for t in tracks] + [0.0])
-        top = logits.max()
-        log_norm = top + np.log(np.exp(logits - top).sum())
-        index = tracks.index(window.carrier_track_id) if window.carrier_track_id is not None else len(tracks)
-        total += log_norm - logits[index]
-    return total / max(len(windows), 1)
+def outcomes(sequences: Sequences, options: EvidenceOptions) -> list[Outcome]:
+    """Each sequence through a fresh :class:`SequentialEvidence`, window by window."""
+    out = []
+    for sequence in sequences:
+        evidence = SequentialEvidence(options)
+        for window in sequence:
+            verdict = evidence.update(window.distances)
+            truth = (verdict.posteriors.get(window.carrier_track_id, 0.0) if window.carrier_track_id is not None
+                     else verdict.absent_probability)
+            out.append(Outcome(window.carrier_track_id, verdict.track_id, verdict.confidence,
+                               verdict.absent_probability, truth))
+    return out
 
 
-def fit(windows: Sequence[LabelledWindow], *, grid_size: int = 41) -> Calibration:
-    """Fit (τ, δ) by minimum mean NLL on a grid spanning the observed distances.
+def sequential_nll(sequences: Sequences, options: EvidenceOptions) -> float:
+    """Mean −log posterior of the truth (the carrier, or "not in view") over every window of every sequence."""
+    scored = outcomes(sequences, options)
+    return -sum(math.log(max(o.truth_probability, 1e-12)) for o in scored) / max(len(scored), 1)
 
-    Args:
-        windows: labelled windows, usually :func:`with_absent_copies` of validation windows.
-        grid_size: points per axis of the search grid (then refined once around the best).
+
+@dataclass(frozen=True)
+class DecisionRates:
+    """How the decisions of an :class:`EvidenceOptions` fare on labelled sequences.
+
+    Attributes:
+        coverage: share of windows with the carrier among the candidates that were decided MATCH.
+        match_accuracy: share of those MATCH decisions that named the carrier (None without any).
+        absent_false_match_rate: share of windows without the carrier (the rider-absent copies) decided MATCH.
     """
-    distances = np.array([d for w in windows for d in w.distances.values()], dtype=float)
+
+    coverage: float
+    match_accuracy: float | None
+    absent_false_match_rate: float
+
+
+def decision_rates(sequences: Sequences, options: EvidenceOptions) -> DecisionRates:
+    """Run each sequence and its rider-absent copy through :class:`SequentialEvidence` and count decisions."""
+    return _rates(outcomes(list(sequences) + absent_sequences(sequences), options), options)
+
+
+def _rates(scored: Sequence[Outcome], options: EvidenceOptions) -> DecisionRates:
+    visible = matches = correct = absent = false = 0
+    for o in scored:
+        is_match = decision_for(options, o.track_id, o.confidence, o.absent_probability) is Decision.MATCH
+        if o.carrier_track_id is None:
+            absent += 1
+            false += is_match
+        else:
+            visible += 1
+            matches += is_match
+            correct += is_match and o.track_id == o.carrier_track_id
+    return DecisionRates(matches / max(visible, 1), correct / matches if matches else None, false / max(absent, 1))
+
+
+def fit_evidence(sequences: Sequences, base: EvidenceOptions | None = None, *, min_match_accuracy: float = 0.95,
+                 max_absent_false_match_rate: float = 0.02, sweeps: int = 3) -> tuple[EvidenceOptions, float]:
+    """Fit the evidence on validation sequences (per phone, its windows in time order).
+
+    Step 1 is a coordinate descent over grids spanning the observed distances (δ over their 5–95th
+    percentiles, τ_m and τ_g over 0.02–5 times their spread, λ over :data:`FORGETTING_GRID`); step 2 picks
+    the lowest threshold of :data:`MATCH_THRESHOLDS` meeting both targets (the highest when none does).
+    ``base`` gives the starting point and ``not_visible_probability``.
+
+    Returns the options and their sequential NLL in nats per window (sequences and their absent copies).
+    Raises ValueError when no window has a candidate.
+    """
+    everything = [list(s) for s in sequences] + absent_sequences(sequences)
+    distances = np.array([d for s in everything for w in s for d in w.distances.values()], dtype=float)
+    distances = distances[np.isfinite(distances)]
     if distances.size == 0:
         raise ValueError("no distances to calibrate on")
     spread = float(np.std(distances)) or 1.0
-    low, high = float(distances.min()), float(distances.max())
-    temperatures = spread * np.geomspace(0.01, 10.0, grid_size)
-    absents = np.linspace(low, high, grid_size)
-    best = _grid_search(windows, temperatures, absents)
-    step_t = temperatures[1] / temperatures[0]
-    step_a = absents[1] - absents[0] if grid_size > 1 else spread
-    finer_t = best.temperature * np.geomspace(1 / step_t, step_t, 11)
-    finer_a = best.absent_distance + np.linspace(-step_a, step_a, 11)
-    return _grid_search(windows, finer_t, finer_a)
-
-
-def _grid_search(windows: Sequence[LabelledWindow], temperatures: np.ndarray, absents: np.ndarray) -> Calibration:
-    scored = (
-        (window_nll(windows, float(t), float(a)), float(t), float(a)) for t in temperatures for a in absents
-    )
-    nll, temperature, absent = min(scored)
-    return Calibration(temperature, absent, nll)
+    grids = {
+        "absent_distance": [float(v) for v in np.percentile(distances, np.linspace(5, 95, 19))],
+        "margin_temperature": [float(v) for v in spread * np.geomspace(0.02, 5.0, 17)],
+        "gate_temperature": [float(v) for v in spread * np.geomspace(0.02, 5.0, 17)],
+        "forgetting": list(FORGETTING_GRID),
+    }
+    options = replace(base or EvidenceOptions(), absent_distance=float(np.median(distances)),
+                      margin_temperature=spread / 2, gate_temperature=spread / 2)
+    nll = sequential_nll(everything, options)
+    for _ in range(sweeps):
+        improved = False
+        for name, grid in grids.items():
+            for value in grid:
+                trial = replace(options, **{name: value})
+                trial_nll = sequential_nll(everything, trial)
+                if trial_nll < nll - 1e-9:
+                    options, nll, improved = trial, trial_nll, True
+        if not improved:
+            break
+    scored = outcomes(everything, options)
+    for threshold in MATCH_THRESHOLDS:
+        rates = _rates(scored, replace(options, match_probability=float(threshold)))
+        if (rates.match_accuracy is not None and rates.match_accuracy >= min_match_accuracy
+                and rates.absent_false_match_rate <= max_absent_false_match_rate):
+            return replace(options, match_probability=float(threshold)), nll
+    return replace(options, match_probability=float(MATCH_THRESHOLDS[-1])), nll
 
 
 @dataclass(frozen=True)

@@ -1,16 +1,29 @@
-"""Sequential evidence over overlapping windows, with an explicit "rider not in view" hypothesis.
+"""Sequential evidence over overlapping windows: "which one" apart from "is the rider in view".
 
 Each window gives, for one phone, an embedding distance ``d_j`` to every candidate track ``j`` in
-view. A window alone says ``P(j) ∝ exp(-d_j / τ)`` and ``P(absent) ∝ exp(-δ / τ)``: the rider is
-in view only if some candidate is nearer than the open-set distance ``δ``. Evidence is kept as
-each track's log-likelihood ratio against "absent", ``(δ - d_j) / τ`` per window, summed across
-windows with a forgetting factor ``λ`` and following track identities: a consistent nearest
-track wins sooner and more surely than from one window, an old mistake fades, and a track that
-just came into view starts neutral (as likely as "absent") rather than favoured. Tracks out of
-view keep their decaying evidence and are not candidates until they return.
+view. Distances move as a whole from scene to scene and phone to phone (how the phone is carried,
+how much the rider moves), so one absolute threshold cannot say which track is the rider. The two
+questions are therefore weighed apart:
 
-``τ`` and ``δ`` come from calibration on validation windows (:mod:`vehicle_sdk.matching.calibration`)
-and travel in the model card.
+* **Which one** — relative evidence. In a window with other candidates, track ``j`` gains
+  ``(m_j − d_j) / τ_m``, where ``m_j`` is the distance of the nearest *other* candidate: the
+  nearest track gains its margin, every other track loses its gap to the nearest. A common shift of
+  all distances changes nothing. The gains are summed across windows with a forgetting factor
+  ``λ``, following track identities, so a consistently nearest track wins sooner and more surely
+  than from one window, an old mistake fades, and a track that just came into view starts at zero.
+  A lone candidate gains nothing here: nothing to compare it with.
+* **Is the rider in view** — the open-set gate. Each track keeps a smoothed distance ``s_j``
+  (exponential average with the same ``λ``; an average, so a track does not gain by being in view
+  longer), and ``(δ − s_j) / τ_g`` says how much more likely it is the rider than "nobody here".
+
+With ``q_j`` the softmax of ``R`` over the tracks in view ("if the rider is here, which one") and
+``L_j = exp((δ − s_j) / τ_g)``, the posterior of "track ``j`` carries the phone" is proportional to
+``q_j · L_j`` and that of "the rider is not in view" to 1. The "which one" evidence thus only shares
+out the odds that the rider is in view; it never adds to them. Tracks out of view keep their
+decaying evidence and are not candidates until they return.
+
+``τ_m``, ``τ_g``, ``δ``, ``λ`` and the match threshold are fitted on validation windows
+(:mod:`vehicle_sdk.matching.calibration`) and stored beside the model card.
 """
 
 from __future__ import annotations
@@ -24,28 +37,33 @@ from vehicle_sdk.matching.decisions import Decision
 
 @dataclass(frozen=True)
 class EvidenceOptions:
-    """Parameters of the sequential decision.
+    """Parameters of the sequential decision (distances in the encoders' embedding units).
 
     Attributes:
-        temperature: τ, distance units per nat of evidence (> 0).
-        absent_distance: δ, the distance at which a candidate is as likely the rider as "nobody in
-            view" is.
-        forgetting: λ in (0, 1], the weight of the previous evidence at each new window.
+        margin_temperature: τ_m, distance per nat of "which one" evidence (> 0).
+        gate_temperature: τ_g, distance per nat of "is the rider in view" evidence (> 0).
+        absent_distance: δ, the smoothed distance at which a track is as likely the rider as
+            "nobody in view" is.
+        forgetting: λ in (0, 1), the weight of the previous evidence at each new window.
         match_probability: posterior of the best track at or above which the decision is MATCH.
         not_visible_probability: posterior of "absent" at or above which it is NOT_VISIBLE.
     """
 
-    temperature: float = 1.0
-    absent_distance: float = 1.0
+    margin_temperature: float = 0.3
+    gate_temperature: float = 0.5
+    absent_distance: float = 1.5
     forgetting: float = 0.8
     match_probability: float = 0.8
     not_visible_probability: float = 0.6
 
     def __post_init__(self) -> None:
-        if not self.temperature > 0:
-            raise ValueError("temperature must be > 0")
-        if not 0 < self.forgetting <= 1:
-            raise ValueError("forgetting must be in (0, 1]")
+        for name in ("margin_temperature", "gate_temperature"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+        if not math.isfinite(self.absent_distance):
+            raise ValueError("absent_distance must be finite")
+        if not 0 < self.forgetting < 1:
+            raise ValueError("forgetting must be in (0, 1)")
         for name in ("match_probability", "not_visible_probability"):
             if not 0 < getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be in (0, 1]")
@@ -70,16 +88,39 @@ class WindowVerdict:
     posteriors: Mapping[int, float]
 
 
+def decision_for(options: EvidenceOptions, track_id: int | None, confidence: float, absent_probability: float, *,
+                 sufficient_motion: bool = True) -> Decision:
+    """The decision rule over a window's posteriors: the one place thresholds are applied."""
+    if not sufficient_motion:
+        return Decision.INSUFFICIENT_MOTION
+    if track_id is None or absent_probability >= options.not_visible_probability:
+        return Decision.NOT_VISIBLE
+    if confidence >= options.match_probability:
+        return Decision.MATCH
+    return Decision.UNCERTAIN
+
+
+def margin_gains(distances: Mapping[int, float]) -> dict[int, float]:
+    """Per track, the nearest other candidate's distance minus its own (0 for a lone candidate)."""
+    if len(distances) < 2:
+        return {track: 0.0 for track in distances}
+    ordered = sorted(distances.values())
+    nearest, second = ordered[0], ordered[1]
+    return {track: (second if d == nearest else nearest) - d for track, d in distances.items()}
+
+
 @dataclass
 class SequentialEvidence:
     """Accumulated evidence for one phone (one grant). Feed it each window in time order."""
 
     options: EvidenceOptions = field(default_factory=EvidenceOptions)
-    _log_ratios: dict[int, float] = field(default_factory=dict)
+    _which: dict[int, float] = field(default_factory=dict)
+    _smoothed_distance: dict[int, float] = field(default_factory=dict)
 
     def reset(self) -> None:
         """Forget all evidence (for example when the phone's stream had a long gap)."""
-        self._log_ratios.clear()
+        self._which.clear()
+        self._smoothed_distance.clear()
 
     def update(self, distances: Mapping[int, float], *, sufficient_motion: bool = True) -> WindowVerdict:
         """Add one window and decide.
@@ -96,29 +137,31 @@ class SequentialEvidence:
         posteriors, absent = self._posteriors(candidates)
         best = max(posteriors, key=posteriors.__getitem__) if posteriors else None
         confidence = posteriors[best] if best is not None else 0.0
-        if not sufficient_motion:
-            decision = Decision.INSUFFICIENT_MOTION
-        elif best is None or absent >= self.options.not_visible_probability:
-            decision = Decision.NOT_VISIBLE
-        elif confidence >= self.options.match_probability:
-            decision = Decision.MATCH
-        else:
-            decision = Decision.UNCERTAIN
+        decision = decision_for(self.options, best, confidence, absent, sufficient_motion=sufficient_motion)
         return WindowVerdict(decision, best, confidence, absent, posteriors)
 
     def _accumulate(self, candidates: Mapping[int, float]) -> None:
         decay = self.options.forgetting
-        for track in self._log_ratios:
-            self._log_ratios[track] *= decay
+        for track in self._which:
+            self._which[track] *= decay
+        for track, gain in margin_gains(candidates).items():
+            self._which[track] = self._which.get(track, 0.0) + gain / self.options.margin_temperature
         for track, distance in candidates.items():
-            gain = (self.options.absent_distance - distance) / self.options.temperature
-            self._log_ratios[track] = self._log_ratios.get(track, 0.0) + gain
+            previous = self._smoothed_distance.get(track)
+            self._smoothed_distance[track] = distance if previous is None else decay * previous + (1 - decay) * distance
 
     def _posteriors(self, candidates: Mapping[int, float]) -> tuple[dict[int, float], float]:
-        """Softmax over the candidates' log-ratios and "absent" (log-ratio 0)."""
-        ratios = {track: self._log_ratios.get(track, 0.0) for track in candidates}
-        if not ratios:
+        """``P(j) ∝ q_j · L_j`` and ``P(absent) ∝ 1``: ``q`` = softmax of the "which one" evidence over the
+        tracks in view (so it never adds to the odds that the rider is in view), ``L_j`` the gate's ratio."""
+        if not candidates:
             return {}, 1.0
+        options = self.options
+        which = {track: self._which.get(track, 0.0) for track in candidates}
+        top_which = max(which.values())
+        log_norm = top_which + math.log(sum(math.exp(v - top_which) for v in which.values()))
+        ratios = {track: which[track] - log_norm
+                  + (options.absent_distance - self._smoothed_distance.get(track, distance)) / options.gate_temperature
+                  for track, distance in candidates.items()}
         top = max(0.0, max(ratios.values()))
         weights = {track: math.exp(ratio - top) for track, ratio in ratios.items()}
         absent_weight = math.exp(-top)
