@@ -33,10 +33,10 @@ import cv2
 import numpy as np
 
 from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, default_models_dir, read_card
-from vehicle_sdk.evaluate_command import Truth, score_folder, seconds_to_first_match
+from vehicle_sdk.evaluate_command import NOT_IN_VIEW, Truth, score_folder, seconds_to_first_match
 from vehicle_sdk.matching import Decision
 from vehicle_sdk.results import read_results
-from vehicle_sdk.visualize import draw_timeline, write_png
+from vehicle_sdk.visualize import draw_caption, draw_timeline, write_png
 
 PYTHON = sys.executable
 # Below this simulated mean accuracy (N = 2..5) the demo calls the models weak, out loud.
@@ -240,7 +240,11 @@ def _snapshot(video: Path, results, truth: Truth) -> np.ndarray | None:
     capture.set(cv2.CAP_PROP_POS_FRAMES, hit.window_end_frame + 1)
     ok, image = capture.read()
     capture.release()
-    return image if ok else None
+    if not ok:
+        return None
+    carrier = truth.carrier_in(hit)
+    rider = f"track #{carrier}" if carrier not in (None, NOT_IN_VIEW) else "out of view"
+    return draw_caption(image, f"simulator truth (unknown to the vehicle): the rider is {rider}")
 
 
 def main(argv: list[str] | None = None) -> int:

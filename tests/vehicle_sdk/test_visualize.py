@@ -7,6 +7,7 @@ from vehicle_sdk.results import WindowResult
 from vehicle_sdk.visualize import (
     DECISION_COLOURS_BGR,
     AnnotatedVideoWriter,
+    draw_caption,
     draw_overlay,
     draw_timeline,
     latest_result_at,
@@ -43,3 +44,10 @@ def test_video_and_timeline_are_written_and_readable(tmp_path) -> None:
     timeline = draw_timeline({"phone_0": [_result(149), _result(169, Decision.UNCERTAIN, 1)]}, 300, carriers={"phone_0": 2})
     write_png(tmp_path / "timeline.png", timeline)
     assert cv2.imread(str(tmp_path / "timeline.png")).shape == timeline.shape
+
+
+def test_a_caption_is_written_along_the_bottom_of_a_copy() -> None:
+    image = np.zeros((60, 300, 3), np.uint8)
+    captioned = draw_caption(image, "the rider is track #3")
+    assert captioned[35:, :150].max() > 200 and not captioned[:30].any()
+    assert not image.any()

@@ -70,6 +70,13 @@ def draw_overlay(image_bgr: np.ndarray, detections: Detections, result: WindowRe
     return canvas
 
 
+def draw_caption(image_bgr: np.ndarray, text: str) -> np.ndarray:
+    """A copy of ``image_bgr`` with one line of white text on black along its bottom edge."""
+    canvas = image_bgr.copy()
+    _label(canvas, text, (8, canvas.shape[0] - 10), (255, 255, 255), scale=0.5)
+    return canvas
+
+
 def _label(canvas: np.ndarray, text: str, origin: tuple[int, int], colour: tuple[int, int, int], scale: float = 0.45) -> None:
     (width, height), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
     x, y = origin
