@@ -61,3 +61,25 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models):
         for track, distance in expected.distances.items():
             assert result.distances[track] == pytest.approx(distance, rel=1e-4, abs=1e-4)
     assert compared >= 1
+
+
+def test_live_run_from_a_camera_stream_ends_cleanly_when_the_stream_does(tmp_path, tiny_models):
+    """``--camera`` with a stream URL (here a file, which OpenCV opens the same way): frames stamped by the
+    host clock go through the front end; no phone holds a grant, so no decision, and the end of the stream
+    ends the run with its summary."""
+    scene = tmp_path / "scene"
+    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "5", "--people", "2", "--seconds", "3",
+                    "--out", str(scene)], check=True, capture_output=True)
+    keys = tmp_path / "vehicle.keys"
+    subprocess.run([sys.executable, "-m", "vehicle_sdk", "keygen", "--vehicle-id", "camera-test", "--out", str(keys)],
+                   check=True, capture_output=True)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    vehicle = subprocess.run(
+        [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--ride", "ride-camera", "--listen", endpoint,
+         "--camera", str(scene / "video.mp4"), "--models", str(tiny_models), "--quiet"],
+        capture_output=True, text=True, timeout=120)
+    assert vehicle.returncode == 0, vehicle.stderr
+    events = [json.loads(line) for line in vehicle.stdout.splitlines() if line.startswith("{")]
+    assert events[-1]["event"] == "done" and events[-1]["decisions"] == 0

@@ -38,3 +38,16 @@ def test_real_gif_clip_is_read_with_its_own_rate() -> None:
         frames = list(source)
     assert len(frames) == 23 and frames[0].size_px == (480, 270)
     assert frames[1].utc_ns == 80_000_000
+
+
+def test_a_camera_url_streams_frames_stamped_with_the_host_clock(tmp_path: Path) -> None:
+    """OpenCV opens a stream URL like a file: the camera path reads it, stamping each grab with UTC now."""
+    import time
+
+    before = time.time_ns()
+    with CameraSource(str(_video(tmp_path / "stream.mp4")), max_consecutive_failures=2) as source:
+        frames = list(source)
+    assert [f.index for f in frames] == list(range(5))
+    stamps = [f.utc_ns for f in frames]
+    assert before <= stamps[0] and stamps == sorted(stamps) and stamps[-1] <= time.time_ns()
+    assert source.dropped_frames == 2  # the end of the stream: two failed reads in a row
