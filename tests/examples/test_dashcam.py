@@ -1,5 +1,4 @@
 import json
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -34,18 +33,12 @@ def test_the_systemd_unit_starts_the_service_with_its_config():
 
 
 @pytest.mark.slow
-def test_the_service_runs_the_live_command_on_a_recording(tmp_path):
-    scene = tmp_path / "scene"
-    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "2", "--people", "2", "--seconds", "3",
-                    "--out", str(scene)], check=True, capture_output=True)
+def test_the_service_runs_the_live_command_on_a_recording(tmp_path, simulate_scene, vehicle_keygen, loopback_endpoint):
+    scene = simulate_scene(tmp_path / "scene", seed=2)
     keys = tmp_path / "vehicle.keys"
-    subprocess.run([sys.executable, "-m", "vehicle_sdk", "keygen", "--vehicle-id", "dashcam-test", "--out", str(keys)],
-                   check=True, capture_output=True)
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    vehicle_keygen(keys, "dashcam-test")
     config = tmp_path / "dashcam.json"
-    config.write_text(json.dumps({"keys": str(keys), "rides": ["ride-x"], "listen": [f"tcp/127.0.0.1:{port}"],
+    config.write_text(json.dumps({"keys": str(keys), "rides": ["ride-x"], "listen": [loopback_endpoint],
                                   "recording": str(scene), "allow_missing_models": True, "models": str(tmp_path / "none")}))
     done = _run("--config", str(config))
     assert done.returncode == 0, done.stdout + done.stderr

@@ -1,4 +1,3 @@
-import socket
 import subprocess
 import sys
 import time
@@ -16,12 +15,6 @@ APP = Path(__file__).resolve().parents[2] / "examples" / "rider_app" / "rider_ap
 RIDE = "ride-rider-app"
 
 
-def _port():
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 def _recording(path, moving_s=6.0, still_s=7.0):
     """A walk (about 1.8 Hz bounce) then the phone left still on a table."""
     seconds = np.arange(0, moving_s + still_s, 0.01) + 1000.0
@@ -34,11 +27,11 @@ def _recording(path, moving_s=6.0, still_s=7.0):
 
 
 @pytest.mark.slow
-def test_rider_app_hears_found_you_move_your_phone_and_stops_sharing(tmp_path):
+def test_rider_app_hears_found_you_move_your_phone_and_stops_sharing(tmp_path, loopback_endpoint):
     keys = VehicleKeys.generate("vehicle-app")
     csv = tmp_path / "phone.csv"
     _recording(csv)
-    endpoint = f"tcp/127.0.0.1:{_port()}"
+    endpoint = loopback_endpoint
     options = VehicleReceiverOptions(keys=keys, rides=(RIDE,), listen_endpoints=(endpoint,))
     with VehicleReceiver(options) as receiver:
         app = subprocess.Popen([sys.executable, str(APP), "--ride", RIDE, "--vehicle-key", keys.public_text,

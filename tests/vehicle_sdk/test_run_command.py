@@ -1,7 +1,6 @@
 """The live command against a real phone process over Zenoh gives the offline command's distances."""
 
 import json
-import socket
 import subprocess
 import sys
 
@@ -13,18 +12,13 @@ from vehicle_sdk.results import read_results
 pytestmark = pytest.mark.slow
 
 
-def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models):
-    scene = tmp_path / "scene"
-    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "4", "--people", "2", "--seconds", "7",
-                    "--out", str(scene)], check=True, capture_output=True)
+def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, simulate_scene, vehicle_keygen,
+                                                      loopback_endpoint):
+    scene = simulate_scene(tmp_path / "scene", seed=4, seconds=7)
     device = sorted(p.stem for p in (scene / "imu").glob("*.csv"))[0]
     keys = tmp_path / "vehicle.keys"
-    public = subprocess.run([sys.executable, "-m", "vehicle_sdk", "keygen", "--vehicle-id", "live-test", "--out", str(keys)],
-                            check=True, capture_output=True, text=True).stdout.split()
-    vehicle_key = next(word for word in public if word.startswith("rdzv-vehicle-v1:"))
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    vehicle_key = vehicle_keygen(keys, "live-test")
+    endpoint = loopback_endpoint
     live_results = tmp_path / "live.jsonl"
     vehicle = subprocess.Popen(
         [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--ride", "ride-live", "--listen", endpoint,
@@ -63,21 +57,17 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models):
     assert compared >= 1
 
 
-def test_live_run_from_a_camera_stream_ends_cleanly_when_the_stream_does(tmp_path, tiny_models):
+def test_live_run_from_a_camera_stream_ends_cleanly_when_the_stream_does(tmp_path, tiny_models, simulate_scene,
+                                                                         vehicle_keygen, loopback_endpoint):
     """``--camera`` with a stream URL (here a file, which OpenCV opens the same way): frames stamped by the
     host clock go through the front end; no phone holds a grant, so no decision, and the end of the stream
     ends the run with its summary."""
-    scene = tmp_path / "scene"
-    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "5", "--people", "2", "--seconds", "3",
-                    "--out", str(scene)], check=True, capture_output=True)
+    scene = simulate_scene(tmp_path / "scene", seed=5)
     keys = tmp_path / "vehicle.keys"
-    subprocess.run([sys.executable, "-m", "vehicle_sdk", "keygen", "--vehicle-id", "camera-test", "--out", str(keys)],
-                   check=True, capture_output=True)
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    vehicle_keygen(keys, "camera-test")
     vehicle = subprocess.run(
-        [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--ride", "ride-camera", "--listen", endpoint,
+        [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--ride", "ride-camera",
+         "--listen", loopback_endpoint,
          "--camera", str(scene / "video.mp4"), "--models", str(tiny_models), "--quiet"],
         capture_output=True, text=True, timeout=120)
     assert vehicle.returncode == 0, vehicle.stderr

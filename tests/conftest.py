@@ -1,0 +1,43 @@
+"""Fixtures the suites of several packages share: simulated scenes, vehicle keys, loopback endpoints."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+from pathlib import Path
+from typing import Callable
+
+import pytest
+
+
+@pytest.fixture
+def loopback_endpoint() -> str:
+    """A Zenoh endpoint on a loopback TCP port nobody listens on right now (bound and released)."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+
+
+@pytest.fixture
+def simulate_scene() -> Callable[..., Path]:
+    """``simulate_scene(out, seed=, people=, seconds=)``: a recording folder written by ``training.sim scene``."""
+
+    def make(out: Path, *, seed: int, people: int = 2, seconds: float = 3.0) -> Path:
+        subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", str(seed), "--people", str(people),
+                        "--seconds", str(seconds), "--out", str(out)], check=True, capture_output=True)
+        return out
+
+    return make
+
+
+@pytest.fixture
+def vehicle_keygen() -> Callable[[Path, str], str]:
+    """``vehicle_keygen(path, vehicle_id)``: writes a vehicle's key file, returns its public key string."""
+
+    def make(path: Path, vehicle_id: str) -> str:
+        printed = subprocess.run([sys.executable, "-m", "vehicle_sdk", "keygen", "--vehicle-id", vehicle_id,
+                                  "--out", str(path)], check=True, capture_output=True, text=True).stdout.split()
+        return next(word for word in printed if word.startswith("rdzv-vehicle-v1:"))
+
+    return make
