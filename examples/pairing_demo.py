@@ -219,9 +219,9 @@ def _summarise(out: Path, scene: Path, rider: str, rider_track: int, truth: Trut
         say(f"  nearest candidate was the rider in {sum(score.correct.values())} of {sum(score.eligible.values())} "
             "windows with the rider among 2 or more people")
         say(f"  rider in view to first correct match: {'never, in this run' if first is None else f'{first:.1f} s'}")
-        say("  (the vehicle says 'match' only once its evidence, calibrated on validation scenes to keep false matches"
-            " rare, reaches 0.8; before that it names the nearest person as 'uncertain', or says the rider is"
-            " 'not_visible' when every distance is above the open-set distance)")
+        say("  (the vehicle says 'match' only once its evidence reaches the threshold fitted on validation scenes to"
+            " keep matches 95 % right and rare with the rider absent; before that it names the nearest person as"
+            " 'uncertain', or says 'not_visible' while everyone's distance says the rider is not among them)")
     say(f"  {models_line}")
     if not usable:
         say("  no matching happened (no models): the phones, Zenoh, consent, receiver and perception ran end to end.")
