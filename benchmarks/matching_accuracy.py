@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/matching_accuracy.py --dataset /work/cache/training/sim-a --models models
 
-For every scene of the dataset's ``val_*`` and ``test_*`` folders that has a ``features.npz``
+For every scene of the dataset's ``val_*`` and ``test_*`` folders (or prefixed ones, ``a_val_00000``, in a combined set) that has a ``features.npz``
 (``python -m training features`` made them with the vehicle SDK's front end), runs the matching engine
 (``vehicle_sdk.locate.locate``) with the given encoders. Then:
 
@@ -41,7 +41,7 @@ from vehicle_sdk.perception.recording import Recording
 
 
 def scenes(dataset: Path, split: str) -> list[Path]:
-    return sorted(p for p in dataset.glob(f"{split}_*") if (p / "features.npz").is_file())
+    return sorted(p for p in dataset.glob(f"*{split}_*") if (p / "features.npz").is_file())
 
 
 def distances_of(folders: list[Path], engine: MatchEngine) -> dict[Path, list]:
