@@ -115,7 +115,7 @@ def main() -> None:
     print(f"calibration on validation: {evidence} sequential nll={nll:.3f} nats/window")
     tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)))
     total, absent_total = Score(), Score()
-    confidences, correct, first = [], [], []
+    confidences, correct, first, absent_confidences = [], [], [], []
     for folder, results in tested.items():
         truth = Truth.read(folder)
         add_scores(total, score_folder(results, truth))
@@ -127,11 +127,20 @@ def main() -> None:
                 confidences.append(result.confidence)
                 correct.append(result.track_id == carrier)
         dropped = {device: [t for t, _, _ in spans] for device, spans in truth.spans.items()}
-        add_scores(absent_total, score_folder(replay(results, evidence, dropped), truth))
+        hidden = replay(results, evidence, dropped)
+        add_scores(absent_total, score_folder(hidden, truth))
+        # With the rider hidden, whatever track a window names is wrong: its confidence should be low.
+        absent_confidences += [r.confidence for r in hidden if r.device in truth.spans and r.distances
+                               and r.decision is not Decision.INSUFFICIENT_MOTION]
     devices = sum(len({r.device for r in results if r.device in Truth.read(f).spans}) for f, results in tested.items())
     summary = {
         "test": total.as_dict(),
-        "expected_calibration_error": expected_calibration_error(reliability(confidences, correct)) if confidences else None,
+        "expected_calibration_error_rider_present": (expected_calibration_error(reliability(confidences, correct))
+                                                     if confidences else None),
+        "expected_calibration_error_present_and_absent": (
+            expected_calibration_error(reliability(confidences + absent_confidences,
+                                                   correct + [False] * len(absent_confidences)))
+            if confidences else None),
         "phones_with_a_correct_match": f"{len(first)} of {devices}",
         "median_seconds_to_first_correct_match": statistics.median(first) if first else None,
         "rider_absent_false_match_rate": absent_total.false_match_rate_when_absent(),
@@ -149,26 +158,30 @@ def main() -> None:
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
     if args.png and confidences:
-        plot_reliability(reliability(confidences, correct), args.png, encoders.describe())
+        plot_reliability(reliability(confidences, correct),
+                         reliability(confidences + absent_confidences, correct + [False] * len(absent_confidences)),
+                         args.png, encoders.describe())
 
 
-def plot_reliability(table, path: Path, title: str) -> None:
-    """Observed accuracy against mean confidence per bin, with the windows per bin written on each bar."""
+def plot_reliability(present, mixed, path: Path, title: str) -> None:
+    """Observed accuracy against mean confidence per bin: rider in view, and rider in view or hidden (the mixture
+    the evidence is fitted on); the windows per bin written on each bar."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(figsize=(5.5, 4.5))
+    figure, axes = plt.subplots(figsize=(6.0, 4.6))
     axes.plot([0, 1], [0, 1], color="grey", linestyle="--", label="confidence means what it says")
-    used = [b for b in table if b.count]
-    axes.bar([(b.low + b.high) / 2 for b in used], [b.accuracy for b in used], width=0.09, alpha=0.7,
-             label="observed accuracy of the named track")
-    for b in used:
-        axes.annotate(str(b.count), ((b.low + b.high) / 2, b.accuracy), ha="center", va="bottom", fontsize=8)
-    axes.set(xlim=(0, 1), ylim=(0, 1), xlabel="confidence (posterior of the named track)", ylabel="accuracy",
+    for table, offset, label in ((present, -0.022, "rider in view"), (mixed, 0.022, "rider in view or hidden")):
+        used = [b for b in table if b.count]
+        centres = [(b.low + b.high) / 2 + offset for b in used]
+        axes.bar(centres, [b.accuracy for b in used], width=0.042, alpha=0.75, label=f"accuracy of the named track: {label}")
+        for x, b in zip(centres, used):
+            axes.annotate(str(b.count), (x, b.accuracy), ha="center", va="bottom", fontsize=6)
+    axes.set(xlim=(0, 1), ylim=(0, 1.05), xlabel="confidence (posterior of the named track)", ylabel="accuracy",
              title="Reliability on SIMULATED test windows")
-    axes.legend(loc="upper left", fontsize=8)
+    axes.legend(loc="lower right", fontsize=7)
     figure.text(0.5, 0.01, title[:90], ha="center", fontsize=6, color="grey")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
