@@ -11,8 +11,9 @@ For every scene of the dataset's ``val_*`` and ``test_*`` folders (or prefixed o
 2. scores the test decisions with DESIGN.md's protocol: nearest-candidate accuracy per N, coverage and
    accuracy of ``match`` decisions, false matches in windows where the carrier is out of view, expected
    calibration error, seconds from the carrier's first sighting to the first correct match;
-3. the evidence's pick (highest posterior) per window, sequential (the fitted λ, and λ = 0.8) against one window
-   alone (λ → 0), on the same windows: what following track identities across windows buys;
+3. one window alone, on the same windows: the same parameters without memory (λ → 0) and its own match
+   threshold fitted on validation the same way, its decisions; and the evidence's pick (highest posterior) per
+   window, sequential (the fitted λ, and λ = 0.8) against one window alone: what following track identities buys;
 4. rider absent: the same test windows with the carrier's tracks removed from the candidates (what the
    camera shows when the rider is not there), replayed: every ``match`` is a false match;
 5. engine cost per window and phone (IMU + every candidate through the encoders, evidence), int8 and fp32.
@@ -36,7 +37,13 @@ from vehicle_sdk.evaluation import Score, format_table
 from vehicle_sdk.features import read_feature_cache, window_features, window_starts
 from vehicle_sdk.locate import locate
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
-from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, fit_evidence, reliability
+from vehicle_sdk.matching.calibration import (
+    LabelledWindow,
+    expected_calibration_error,
+    fit_evidence,
+    fit_match_threshold,
+    reliability,
+)
 from vehicle_sdk.perception.recording import Recording
 
 
@@ -78,6 +85,25 @@ def pick_accuracy(tested: dict[Path, list], evidence: EvidenceOptions) -> tuple[
     return (hits / total if total else float("nan")), total
 
 
+def one_window_decisions(tested: dict[Path, list], options: EvidenceOptions) -> dict[str, object]:
+    """Decisions of the test windows replayed with ``options`` (one window alone): coverage, accuracy, rider-absent
+    false matches, phones with a correct match and the median seconds to it."""
+    total, absent, first = Score(), Score(), []
+    for folder, results in tested.items():
+        truth = Truth.read(folder)
+        again = replay(results, options)
+        add_scores(total, score_folder(again, truth))
+        first += [s for s in seconds_to_first_match(again, truth, Recording.open(folder).scene.fps).values()
+                  if s is not None]
+        dropped = {device: [t for t, _, _ in spans] for device, spans in truth.spans.items()}
+        add_scores(absent, score_folder(replay(results, options, dropped), truth))
+    return {"match_probability": options.match_probability, "coverage": total.as_dict()["coverage"],
+            "match_accuracy": total.as_dict()["match_accuracy"],
+            "rider_absent_false_match_rate": absent.false_match_rate_when_absent(),
+            "phones_with_a_correct_match": len(first),
+            "median_seconds_to_first_correct_match": statistics.median(first) if first else None}
+
+
 def engine_cost_ms(encoders: Encoders, folder: Path, repeats: int = 3) -> float:
     """Median wall time of one engine decision (one phone, all candidates of a window), ms."""
     log = read_feature_cache(folder / "features.npz").log
@@ -111,8 +137,11 @@ def main() -> None:
     validation, test = scenes(args.dataset, "val"), scenes(args.dataset, "test")
     print(f"models: {encoders.describe()}")
     print(f"scenes with features: validation {len(validation)}, test {len(test)} (SIMULATED)")
-    evidence, nll = fit_evidence(sequences_of(distances_of(validation, engine)))
+    validation_sequences = sequences_of(distances_of(validation, engine))
+    evidence, nll = fit_evidence(validation_sequences)
     print(f"calibration on validation: {evidence} sequential nll={nll:.3f} nats/window")
+    # The same parameters with no memory (λ → 0), its own threshold fitted the same way: one window alone.
+    one_window = fit_match_threshold(validation_sequences, replace(evidence, forgetting=1e-6))
     tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)))
     total, absent_total = Score(), Score()
     confidences, correct, first, absent_confidences = [], [], [], []
@@ -147,6 +176,7 @@ def main() -> None:
         "rider_absent_windows": absent_total.carrier_absent_windows,
         "engine_ms_per_window_int8": engine_cost_ms(encoders, test[0]) if test else None,
         "engine_ms_per_window_fp32": engine_cost_ms(Encoders.load(args.models, "fp32"), test[0]) if test else None,
+        "one_window_alone": one_window_decisions(tested, one_window),
         "pick_accuracy_sequential": pick_accuracy(tested, evidence),
         "pick_accuracy_single_window": pick_accuracy(tested, replace(evidence, forgetting=1e-9)),
         "pick_accuracy_sequential_lambda_0.8": pick_accuracy(tested, replace(evidence, forgetting=0.8)),

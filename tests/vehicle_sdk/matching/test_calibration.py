@@ -71,3 +71,13 @@ def test_outcomes_replay_what_sequential_evidence_decides() -> None:
     scored = calibration.outcomes([sequence], options)
     assert [o.confidence for o in scored] == [v.confidence for v in verdicts]
     assert verdicts[-1].decision is Decision.MATCH
+
+
+def test_a_looser_accuracy_target_never_raises_the_match_threshold() -> None:
+    rng = np.random.default_rng(9)
+    sequences = [_sequence(rng, carrier=(0.6, 0.25), others=(0.9, 0.25)) for _ in range(8)]
+    options = EvidenceOptions(margin_temperature=0.2, gate_temperature=0.3, absent_distance=0.9)
+    strict = calibration.fit_match_threshold(sequences, options, min_match_accuracy=0.99)
+    loose = calibration.fit_match_threshold(sequences, options, min_match_accuracy=0.8)
+    assert loose.match_probability <= strict.match_probability
+    assert loose.margin_temperature == options.margin_temperature

@@ -158,13 +158,22 @@ def fit_evidence(sequences: Sequences, base: EvidenceOptions | None = None, *, m
                     options, nll, improved = trial, trial_nll, True
         if not improved:
             break
-    scored = outcomes(everything, options)
+    return fit_match_threshold(sequences, options, min_match_accuracy=min_match_accuracy,
+                               max_absent_false_match_rate=max_absent_false_match_rate), nll
+
+
+def fit_match_threshold(sequences: Sequences, options: EvidenceOptions, *, min_match_accuracy: float = 0.95,
+                        max_absent_false_match_rate: float = 0.02) -> EvidenceOptions:
+    """``options`` with the lowest :data:`MATCH_THRESHOLDS` value whose MATCH decisions on ``sequences`` are right
+    at least ``min_match_accuracy`` of the time while their rider-absent copies are decided MATCH at most
+    ``max_absent_false_match_rate`` of the time (the highest threshold when none is)."""
+    scored = outcomes(list(sequences) + absent_sequences(sequences), options)
     for threshold in MATCH_THRESHOLDS:
         rates = _rates(scored, replace(options, match_probability=float(threshold)))
         if (rates.match_accuracy is not None and rates.match_accuracy >= min_match_accuracy
                 and rates.absent_false_match_rate <= max_absent_false_match_rate):
-            return replace(options, match_probability=float(threshold)), nll
-    return replace(options, match_probability=float(MATCH_THRESHOLDS[-1])), nll
+            return replace(options, match_probability=float(threshold))
+    return replace(options, match_probability=float(MATCH_THRESHOLDS[-1]))
 
 
 @dataclass(frozen=True)
