@@ -44,6 +44,7 @@ def test_windows_train_evaluate_export(tmp_path, write_recording, capsys):
     assert (models / IMU_INT8).is_file() and (models / VISUAL_INT8).is_file()
     card = json.loads((models / "model_card.json").read_text())
     assert card["training"]["simulated"] is True and card["training"]["scenes"] == {"train": 2, "val": 1, "test": 1}
+    assert card["training"]["train_seconds"] == pytest.approx(summary["train_seconds"])
 
 
 def test_help_lists_the_commands(capsys):

@@ -209,6 +209,10 @@ def run_export(paths: DataPaths, checkpoint_path: Path, out_dir: Path, progress:
     training.setdefault("simulated", True)
     training.setdefault("commit", "unknown")
     training["checkpoint_epoch"] = checkpoint.extra.get("epoch")
+    # best.pt is written before training ends; the run's summary.json beside it knows how long it took.
+    run_summary = checkpoint_path.parent / "summary.json"
+    if training.get("train_seconds") is None and run_summary.is_file():
+        training["train_seconds"] = json.loads(run_summary.read_text()).get("train_seconds")
     training["train_config"] = asdict(checkpoint.train)
     training["test_counts"] = test_counts.to_json()
     started = time.monotonic()
