@@ -60,6 +60,20 @@ def _contiguous(batches: list[dict], samples: dict) -> bool:
     return True
 
 
+def _second_subscriber_got_every_batch(phone, second, seen_path):
+    """Both processes end cleanly, and history plus live batches of the second subscriber hold every batch the
+    phone sent, once, with contiguous samples. Returns what the subscriber saw."""
+    phone_out, _ = phone.communicate(timeout=60)
+    assert phone.returncode == 0
+    assert second.wait(timeout=60) == 0
+    done = json.loads(phone_out.strip().splitlines()[-1])
+    seen = json.loads(seen_path.read_text())
+    by_sequence = {batch["sequence"]: batch for batch in seen["history"] + seen["live"]}
+    assert len(by_sequence) == done["batches_sent"]
+    assert _contiguous([by_sequence[s] for s in sorted(by_sequence)], seen["samples"])
+    return seen
+
+
 def test_every_sample_arrives_once_in_order_equal_to_offline_and_only_for_the_right_key(tmp_path, vehicle):
     recording = _recording(tmp_path / "imu" / "rider.csv", seconds=4.0)
     port = free_port()
@@ -101,16 +115,8 @@ def test_a_vehicle_that_drops_off_and_comes_back_gets_the_history_and_the_phone_
     first = _subscriber(vehicle, tmp_path / "first.json", "--connect", endpoint, "--stop-after-batches", "4")
     assert first.wait(timeout=30) == 3  # died abruptly, no clean close: the link is simply lost
     second = _subscriber(vehicle, tmp_path / "second.json", "--connect", endpoint)
-    phone_out, _ = phone.communicate(timeout=60)
-    assert phone.returncode == 0
-    assert second.wait(timeout=60) == 0
-    done = json.loads(phone_out.strip().splitlines()[-1])
-    seen = json.loads((tmp_path / "second.json").read_text())
+    seen = _second_subscriber_got_every_batch(phone, second, tmp_path / "second.json")
     # The history (10 s) reaches back to the first batch; live batches continue after it.
-    by_sequence = {batch["sequence"]: batch for batch in seen["history"] + seen["live"]}
-    union = [by_sequence[s] for s in sorted(by_sequence)]
-    assert len(union) == done["batches_sent"]
-    assert _contiguous(union, seen["samples"])
     assert seen["history"] and seen["live"]
     assert [b["sequence"] for b in seen["history"]] == sorted(b["sequence"] for b in seen["history"])
 
@@ -123,12 +129,5 @@ def test_a_phone_that_connects_reconnects_when_the_vehicle_comes_back(tmp_path, 
     phone = _phone(vehicle, recording, "--connect", endpoint, "--speed", "1", "--wait-for-vehicle", "10", "--linger", "3")
     assert first.wait(timeout=30) == 3  # the vehicle's process dies: the phone's link is gone
     second = _subscriber(vehicle, tmp_path / "second.json", "--listen", endpoint)  # back on the same endpoint
-    phone_out, _ = phone.communicate(timeout=60)
-    assert phone.returncode == 0
-    assert second.wait(timeout=60) == 0
-    done = json.loads(phone_out.strip().splitlines()[-1])
-    seen = json.loads((tmp_path / "second.json").read_text())
-    by_sequence = {batch["sequence"]: batch for batch in seen["history"] + seen["live"]}
+    seen = _second_subscriber_got_every_batch(phone, second, tmp_path / "second.json")
     assert seen["live"], "the phone reconnected and kept streaming"
-    assert len(by_sequence) == done["batches_sent"]
-    assert _contiguous([by_sequence[s] for s in sorted(by_sequence)], seen["samples"])
