@@ -1,0 +1,141 @@
+"""Where the encoders go wrong: nearest-candidate accuracy by the carrier's box height, phone placement and
+role, and who the confuser is.
+
+    .venv/bin/python benchmarks/nearest_errors.py --dataset /work/cache/training/bench-f
+
+Reads each test scene's ``results.jsonl`` (``python -m vehicle_sdk locate SCENE --features SCENE/features.npz
+--out SCENE/results.jsonl``), its ``features.npz`` and the simulator's ``truth.json``. A window counts when the
+carrier is among two or more candidates and the phone moved. Height is the median box height of a track over the
+window, px. The confuser is the person whose tracker span holds the nearest (wrong) candidate for most of the
+window; a "group-mate" walks beside the carrier at the same speed and heading. SIMULATED.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vehicle_sdk.evaluate_command import Truth
+from vehicle_sdk.features import PerceptionLog, read_feature_cache
+from vehicle_sdk.matching import Decision
+from vehicle_sdk.results import read_results
+
+HEIGHT_BINS_PX = (0, 40, 60, 90, 140, np.inf)
+
+
+@dataclass(frozen=True)
+class CountedWindow:
+    """One window where the carrier is a candidate among two or more."""
+
+    carrier_height_px: float
+    nearest_height_px: float
+    right: bool
+    placement: str
+    role: str
+    confuser: str
+
+
+def median_height_px(log: PerceptionLog, track: int, first_frame: int, last_frame: int) -> float:
+    rows = (log.track_id == track) & (log.track_frame >= first_frame) & (log.track_frame <= last_frame)
+    heights = log.track_xyxy_px[rows, 3] - log.track_xyxy_px[rows, 1]
+    return float(np.median(heights)) if rows.any() else float("nan")
+
+
+def owner(people: list[dict], track: int, first_frame: int, last_frame: int) -> dict | None:
+    """The simulated person whose span of tracker id ``track`` overlaps frames first..last the most."""
+    best, best_overlap = None, 0
+    for person in people:
+        for span in person["tracks"]:
+            if span["id"] != track:
+                continue
+            overlap = min(span["last_frame"], last_frame) - max(span["first_frame"], first_frame) + 1
+            if overlap > best_overlap:
+                best, best_overlap = person, overlap
+    return best
+
+
+def placement_at(person: dict, t_s: float) -> str:
+    """The phone placement the simulator had ``person`` use at scene time ``t_s``."""
+    current = "none"
+    for entry in person["placements"]:
+        if entry["start_s"] <= t_s:
+            current = entry["placement"]
+    return current
+
+
+def relation(carrier: dict, confuser: dict | None) -> str:
+    if confuser is None:
+        return "none (no person)"
+    if carrier["group"] is not None and confuser["group"] == carrier["group"]:
+        return "group-mate"
+    if confuser["device"] is not None:
+        return "other phone carrier"
+    return "other person"
+
+
+def windows_of(scene: Path, results_name: str) -> list[CountedWindow]:
+    truth, log = Truth.read(scene), read_feature_cache(scene / "features.npz").log
+    document = json.loads((scene / "truth.json").read_text())
+    fps = float(json.loads((scene / "scene.json").read_text())["fps"])
+    people = document["people"]
+    out = []
+    for result in read_results(scene / results_name):
+        carrier_track = truth.carrier_in(result)
+        if (carrier_track not in result.distances or len(result.distances) < 2
+                or result.decision is Decision.INSUFFICIENT_MOTION):
+            continue
+        carrier = people[document["devices"][result.device]["person"]]
+        nearest = min(result.distances, key=result.distances.__getitem__)
+        span = (result.window_start_frame, result.window_end_frame)
+        middle_s = 0.5 * (span[0] + span[1]) / fps
+        right = nearest == carrier_track
+        confuser = "" if right else relation(carrier, owner(people, nearest, *span))
+        out.append(CountedWindow(median_height_px(log, carrier_track, *span), median_height_px(log, nearest, *span),
+                                 right, placement_at(carrier, middle_s), carrier["role"], confuser))
+    return out
+
+
+def print_breakdown(title: str, windows: list[CountedWindow], key: str) -> None:
+    groups: dict[str, list[bool]] = defaultdict(list)
+    for window in windows:
+        groups[getattr(window, key)].append(window.right)
+    print(f"\n| {title} | windows | nearest is the carrier |\n|---|---|---|")
+    for name, rights in sorted(groups.items()):
+        print(f"| {name} | {len(rights)} | {np.mean(rights):.3f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dataset", type=Path, required=True, help="dataset with test_* (or a_test_*) scene folders")
+    parser.add_argument("--results", default="results.jsonl", help="results file name inside each scene")
+    args = parser.parse_args()
+    scenes = sorted(p for p in args.dataset.glob("*test_*") if (p / args.results).is_file())
+    windows = [window for scene in scenes for window in windows_of(scene, args.results)]
+    right = np.array([w.right for w in windows])
+    height = np.array([w.carrier_height_px for w in windows])
+    print(f"{len(scenes)} test scenes, {len(windows)} windows, nearest candidate right in {right.mean():.3f} (SIMULATED)")
+    print("\n| carrier height, px | windows | nearest is the carrier |\n|---|---|---|")
+    for low, high in zip(HEIGHT_BINS_PX[:-1], HEIGHT_BINS_PX[1:]):
+        members = (height >= low) & (height < high)
+        label = f"{low:g}–{high:g}" if np.isfinite(high) else f"≥ {low:g}"
+        print(f"| {label} | {int(members.sum())} | {right[members].mean():.3f} |")
+    print_breakdown("carrier's phone placement", windows, "placement")
+    print_breakdown("carrier's role", windows, "role")
+    wrong = [w for w in windows if not w.right]
+    wrong_carrier = np.array([w.carrier_height_px for w in wrong])
+    wrong_nearest = np.array([w.nearest_height_px for w in wrong])
+    print(f"\nwrong windows: {len(wrong)}; median height carrier {np.median(wrong_carrier):.0f} px, confuser "
+          f"{np.median(wrong_nearest):.0f} px; confuser the taller in {(wrong_nearest > wrong_carrier).mean():.2f} of them")
+    print("\n| confuser | wrong windows | share |\n|---|---|---|")
+    for name in sorted({w.confuser for w in wrong}):
+        count = sum(w.confuser == name for w in wrong)
+        print(f"| {name} | {count} | {count / len(wrong):.2f} |")
+
+
+if __name__ == "__main__":
+    main()
