@@ -11,9 +11,10 @@ For every scene of the dataset's ``val_*`` and ``test_*`` folders (or prefixed o
 2. scores the test decisions with DESIGN.md's protocol: nearest-candidate accuracy per N, coverage and
    accuracy of ``match`` decisions, false matches in windows where the carrier is out of view, expected
    calibration error, seconds from the carrier's first sighting to the first correct match;
-3. one window alone, on the same windows: the same parameters without memory (λ → 0) and its own match
-   threshold fitted on validation the same way, its decisions; and the evidence's pick (highest posterior) per
-   window, sequential (the fitted λ, and λ = 0.8) against one window alone: what following track identities buys;
+3. one window alone, on the same windows: the evidence fitted on validation the same way but without memory
+   (λ → 0), with its own match threshold, its decisions; the evidence's pick (highest posterior) per window,
+   sequential (the fitted λ, and λ = 0.8) against one window alone; and (``--curves``) both decision rules' coverage,
+   match accuracy and rider-absent false-match rate at every threshold: what following track identities buys;
 4. rider absent: the same test windows with the carrier's tracks removed from the candidates (what the
    camera shows when the rider is not there), replayed: every ``match`` is a false match;
 5. engine cost per window and phone (IMU + every candidate through the encoders, evidence), int8 and fp32.
@@ -38,10 +39,13 @@ from vehicle_sdk.features import read_feature_cache, window_features, window_sta
 from vehicle_sdk.locate import locate
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
 from vehicle_sdk.matching.calibration import (
+    MATCH_THRESHOLDS,
+    ONE_WINDOW_FORGETTING,
     LabelledWindow,
+    absent_sequences,
     expected_calibration_error,
     fit_evidence,
-    fit_match_threshold,
+    outcomes,
     reliability,
 )
 from vehicle_sdk.perception.recording import Recording
@@ -131,6 +135,9 @@ def main() -> None:
     parser.add_argument("--models", type=Path, default=Path("models"))
     parser.add_argument("--json", type=Path, help="also write the numbers here")
     parser.add_argument("--png", type=Path, help="write the reliability plot of the test confidences here")
+    parser.add_argument("--curves", type=Path,
+                        help="write coverage against match accuracy and rider-absent false matches, sequential and one "
+                             "window alone, over every threshold, here (PNG)")
     args = parser.parse_args()
     encoders = Encoders.load(args.models)
     engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
@@ -140,8 +147,8 @@ def main() -> None:
     validation_sequences = sequences_of(distances_of(validation, engine))
     evidence, nll = fit_evidence(validation_sequences)
     print(f"calibration on validation: {evidence} sequential nll={nll:.3f} nats/window")
-    # The same parameters with no memory (λ → 0), its own threshold fitted the same way: one window alone.
-    one_window = fit_match_threshold(validation_sequences, replace(evidence, forgetting=1e-6))
+    one_window, one_window_nll = fit_evidence(validation_sequences, forgetting_grid=(ONE_WINDOW_FORGETTING,))
+    print(f"one window alone, fitted the same way: {one_window} sequential nll={one_window_nll:.3f} nats/window")
     tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)))
     total, absent_total = Score(), Score()
     confidences, correct, first, absent_confidences = [], [], [], []
@@ -178,7 +185,7 @@ def main() -> None:
         "engine_ms_per_window_fp32": engine_cost_ms(Encoders.load(args.models, "fp32"), test[0]) if test else None,
         "one_window_alone": one_window_decisions(tested, one_window),
         "pick_accuracy_sequential": pick_accuracy(tested, evidence),
-        "pick_accuracy_single_window": pick_accuracy(tested, replace(evidence, forgetting=1e-9)),
+        "pick_accuracy_single_window": pick_accuracy(tested, one_window),
         "pick_accuracy_sequential_lambda_0.8": pick_accuracy(tested, replace(evidence, forgetting=0.8)),
         "calibration": asdict(evidence),
     }
@@ -187,10 +194,63 @@ def main() -> None:
     print(json.dumps({k: total.as_dict()[k] for k in ("coverage", "match_accuracy", "false_match_rate_when_absent", "excluded")}))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
+    if args.curves:
+        test_sequences = sequences_of(tested)
+        plot_curves({"sequential": (evidence, decision_curve(test_sequences, evidence)),
+                     "one window alone": (one_window, decision_curve(test_sequences, one_window))},
+                    args.curves, encoders.describe())
     if args.png and confidences:
         plot_reliability(reliability(confidences, correct),
                          reliability(confidences + absent_confidences, correct + [False] * len(absent_confidences)),
                          args.png, encoders.describe())
+
+
+def decision_curve(sequences: list[list[LabelledWindow]], options: EvidenceOptions) -> dict[str, list[float]]:
+    """At every :data:`MATCH_THRESHOLDS` value: coverage and accuracy of MATCH over the windows with the carrier in
+    view, and the share of the rider-absent copies' windows decided MATCH (the other parameters as in ``options``)."""
+    import numpy as np
+
+    present = [o for o in outcomes(sequences, options) if o.carrier_track_id is not None]
+    confidence = np.array([o.confidence for o in present])
+    right = np.array([o.track_id == o.carrier_track_id for o in present])
+    absent = np.array([o.confidence for o in outcomes(absent_sequences(sequences), options)])
+    curve: dict[str, list[float]] = {"threshold": [], "coverage": [], "match_accuracy": [], "absent_false_match_rate": []}
+    for threshold in MATCH_THRESHOLDS:
+        matched = confidence >= threshold
+        curve["threshold"].append(float(threshold))
+        curve["coverage"].append(float(matched.mean()))
+        curve["match_accuracy"].append(float(right[matched].mean()) if matched.any() else float("nan"))
+        curve["absent_false_match_rate"].append(float((absent >= threshold).mean()))
+    return curve
+
+
+def plot_curves(curves: dict[str, tuple[EvidenceOptions, dict[str, list[float]]]], path: Path, title: str) -> None:
+    """Coverage against match accuracy (left) and against rider-absent false matches (right), one line per decision
+    rule, its fitted threshold marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (left, right) = plt.subplots(1, 2, figsize=(9.6, 4.2))
+    for (name, (options, curve)), colour in zip(curves.items(), ("tab:blue", "tab:orange")):
+        at = curve["threshold"].index(round(options.match_probability, 3))
+        for axes, key in ((left, "match_accuracy"), (right, "absent_false_match_rate")):
+            axes.plot(curve["coverage"], curve[key], color=colour, label=name)
+            axes.plot(curve["coverage"][at], curve[key][at], "o", color=colour,
+                      label=f"{name}: fitted threshold {options.match_probability:.3f}")
+    left.set(xlabel="coverage (windows with the rider in view decided MATCH)", ylabel="accuracy of MATCH decisions",
+             ylim=(0.8, 1.005), title="Rider in view")
+    right.set(xlabel="coverage (windows with the rider in view decided MATCH)",
+              ylabel="windows decided MATCH with the rider hidden", title="Rider hidden (false matches)")
+    for axes in (left, right):
+        axes.set_xlim(0, 0.7)
+        axes.grid(alpha=0.3)
+        axes.legend(fontsize=7)
+    figure.suptitle("Match decisions on SIMULATED test windows: each point is one threshold", fontsize=10)
+    figure.text(0.5, 0.01, title[:110], ha="center", fontsize=6, color="grey")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
 
 
 def plot_reliability(present, mixed, path: Path, title: str) -> None:

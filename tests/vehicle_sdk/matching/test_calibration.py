@@ -49,6 +49,18 @@ def test_fitted_sequential_confidences_are_calibrated_on_fresh_noisy_windows() -
     assert calibration.expected_calibration_error(table) < 0.12
 
 
+def test_one_window_alone_is_fitted_without_memory_and_decides_fewer_windows() -> None:
+    """Carrier nearest in most single windows: following it across windows covers more of them at the same
+    targets than each window alone."""
+    rng = np.random.default_rng(9)
+    fitting = [_sequence(rng, 20, (0.5, 0.15), (0.7, 0.15), 2) for _ in range(12)]
+    fresh = [_sequence(rng, 20, (0.5, 0.15), (0.7, 0.15), 2) for _ in range(12)]
+    sequential, _ = calibration.fit_evidence(fitting)
+    alone, _ = calibration.fit_evidence(fitting, forgetting_grid=(calibration.ONE_WINDOW_FORGETTING,))
+    assert alone.forgetting == calibration.ONE_WINDOW_FORGETTING and sequential.forgetting > 0.1
+    assert calibration.decision_rates(fresh, sequential).coverage > calibration.decision_rates(fresh, alone).coverage
+
+
 def test_no_setting_meeting_the_targets_leaves_the_strictest_threshold() -> None:
     rng = np.random.default_rng(8)
     coin_flips = [_sequence(rng, carrier=(1.0, 0.3), others=(1.0, 0.3)) for _ in range(4)]

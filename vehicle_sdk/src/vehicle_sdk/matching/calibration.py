@@ -27,7 +27,11 @@ from vehicle_sdk.matching.decisions import Decision
 from vehicle_sdk.matching.evidence import EvidenceOptions, SequentialEvidence, decision_for
 
 FORGETTING_GRID = (0.3, 0.5, 0.7, 0.8, 0.9, 0.95)
-MATCH_THRESHOLDS = tuple(np.round(np.arange(0.5, 0.995, 0.01), 2))
+ONE_WINDOW_FORGETTING = 1e-6
+"""λ for "one window alone": no memory, each window decided from its own distances only."""
+MATCH_THRESHOLDS = tuple(np.round(np.arange(0.5, 0.9995, 0.001), 3))
+"""Candidate match thresholds, 0.001 apart: near 1 the posterior is steep, and a coarser step can overshoot
+the lowest threshold that meets the targets by much of the coverage."""
 
 
 @dataclass(frozen=True)
@@ -122,11 +126,13 @@ def _rates(scored: Sequence[Outcome], options: EvidenceOptions) -> DecisionRates
 
 
 def fit_evidence(sequences: Sequences, base: EvidenceOptions | None = None, *, min_match_accuracy: float = 0.95,
-                 max_absent_false_match_rate: float = 0.02, sweeps: int = 3) -> tuple[EvidenceOptions, float]:
+                 max_absent_false_match_rate: float = 0.02, sweeps: int = 3,
+                 forgetting_grid: Sequence[float] = FORGETTING_GRID) -> tuple[EvidenceOptions, float]:
     """Fit the evidence on validation sequences (per phone, its windows in time order).
 
     Step 1 is a coordinate descent over grids spanning the observed distances (δ over their 5–95th
-    percentiles, τ_m and τ_g over 0.02–5 times their spread, λ over :data:`FORGETTING_GRID`); step 2 picks
+    percentiles, τ_m and τ_g over 0.02–5 times their spread, λ over ``forgetting_grid``; pass
+    ``(ONE_WINDOW_FORGETTING,)`` to fit one window alone); step 2 picks
     the lowest threshold of :data:`MATCH_THRESHOLDS` meeting both targets (the highest when none does).
     ``base`` gives the starting point and ``not_visible_probability``.
 
@@ -143,10 +149,12 @@ def fit_evidence(sequences: Sequences, base: EvidenceOptions | None = None, *, m
         "absent_distance": [float(v) for v in np.percentile(distances, np.linspace(5, 95, 19))],
         "margin_temperature": [float(v) for v in spread * np.geomspace(0.02, 5.0, 17)],
         "gate_temperature": [float(v) for v in spread * np.geomspace(0.02, 5.0, 17)],
-        "forgetting": list(FORGETTING_GRID),
+        "forgetting": list(forgetting_grid),
     }
-    options = replace(base or EvidenceOptions(), absent_distance=float(np.median(distances)),
-                      margin_temperature=spread / 2, gate_temperature=spread / 2)
+    start = base or EvidenceOptions()
+    options = replace(start, absent_distance=float(np.median(distances)), margin_temperature=spread / 2,
+                      gate_temperature=spread / 2,
+                      forgetting=start.forgetting if start.forgetting in forgetting_grid else forgetting_grid[0])
     nll = sequential_nll(everything, options)
     for _ in range(sweeps):
         improved = False
