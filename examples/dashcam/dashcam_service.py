@@ -17,7 +17,7 @@ from vehicle_sdk.__main__ import main as vehicle_main
 
 # config key → the run command's option; lists repeat the option.
 OPTIONS = {
-    "keys": "--keys", "rides": "--ride", "listen": "--listen", "connect": "--connect", "zenoh_config": "--zenoh-config",
+    "keys": "--keys", "rides": "--ride", "rides_file": "--rides-file", "rides_poll_s": "--rides-poll-s", "listen": "--listen", "connect": "--connect", "zenoh_config": "--zenoh-config",
     "camera": "--camera", "video": "--video", "recording": "--recording", "models": "--models",
     "precision": "--precision", "detector": "--detector", "detect_every": "--detect-every",
     "pose_every": "--pose-every", "settle_ms": "--settle-ms", "seconds": "--seconds", "results_out": "--results-out",
@@ -34,9 +34,10 @@ def run_arguments(config: dict) -> list[str]:
     unknown = sorted(set(config) - set(OPTIONS) - set(FLAGS) - {"comment"})
     if unknown:
         raise ConfigError(f"unknown config keys: {', '.join(unknown)}")
-    for required in ("keys", "rides"):
-        if required not in config:
-            raise ConfigError(f"the config needs {required!r}")
+    if "keys" not in config:
+        raise ConfigError("the config needs 'keys'")
+    if "rides" not in config and "rides_file" not in config:
+        raise ConfigError("the config needs 'rides_file' (rides booked while running) or 'rides' (fixed)")
     argv = ["run"]
     for key, option in OPTIONS.items():
         value = config.get(key)

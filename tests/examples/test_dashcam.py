@@ -16,7 +16,8 @@ def _run(*args, timeout=120):
 def test_the_shipped_config_maps_onto_the_run_command():
     done = _run("--config", str(FOLDER / "dashcam.json"), "--print-args")
     assert done.returncode == 0, done.stderr
-    assert done.stdout.startswith("python -m vehicle_sdk run --keys /var/lib/rendezvous/vehicle.keys --ride ")
+    assert done.stdout.startswith(
+        "python -m vehicle_sdk run --keys /var/lib/rendezvous/vehicle.keys --rides-file /var/lib/rendezvous/rides.txt ")
     assert "--camera 0" in done.stdout and "--detect-every 3" in done.stdout
 
 
@@ -25,6 +26,13 @@ def test_unknown_config_keys_are_refused(tmp_path):
     config.write_text(json.dumps({"keys": "k", "rides": ["r"], "camra": "0"}))
     done = _run("--config", str(config))
     assert done.returncode == 2 and "camra" in done.stderr
+
+
+def test_a_config_without_rides_is_refused(tmp_path):
+    config = tmp_path / "no-rides.json"
+    config.write_text(json.dumps({"keys": "k", "camera": "0"}))
+    done = _run("--config", str(config))
+    assert done.returncode == 2 and "rides_file" in done.stderr
 
 
 def test_the_systemd_unit_starts_the_service_with_its_config():
@@ -38,9 +46,11 @@ def test_the_service_runs_the_live_command_on_a_recording(tmp_path, simulate_sce
     keys = tmp_path / "vehicle.keys"
     vehicle_keygen(keys, "dashcam-test")
     config = tmp_path / "dashcam.json"
-    config.write_text(json.dumps({"keys": str(keys), "rides": ["ride-x"], "listen": [loopback_endpoint],
+    rides = tmp_path / "rides.txt"
+    rides.write_text("ride-x\n")
+    config.write_text(json.dumps({"keys": str(keys), "rides_file": str(rides), "listen": [loopback_endpoint],
                                   "recording": str(scene), "allow_missing_models": True, "models": str(tmp_path / "none")}))
     done = _run("--config", str(config))
     assert done.returncode == 0, done.stdout + done.stderr
     events = [json.loads(line)["event"] for line in done.stdout.splitlines() if line.startswith("{")]
-    assert events[:2] == ["models", "listening"] and events[-1] == "done"
+    assert events[:3] == ["models", "listening", "rides"] and events[-1] == "done"

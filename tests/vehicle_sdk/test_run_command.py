@@ -14,20 +14,28 @@ pytestmark = pytest.mark.slow
 
 def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, simulate_scene, vehicle_keygen,
                                                       loopback_endpoint):
+    """The ride is booked after the vehicle started: it appears in the rides file, the vehicle follows it, the
+    phone (waiting for the vehicle's presence on the ride) streams, and the live distances equal locate's."""
     scene = simulate_scene(tmp_path / "scene", seed=4, seconds=7)
     device = sorted(p.stem for p in (scene / "imu").glob("*.csv"))[0]
     keys = tmp_path / "vehicle.keys"
     vehicle_key = vehicle_keygen(keys, "live-test")
     endpoint = loopback_endpoint
     live_results = tmp_path / "live.jsonl"
+    rides = tmp_path / "rides.txt"
+    rides.write_text("# no ride booked yet\n")
     vehicle = subprocess.Popen(
-        [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--ride", "ride-live", "--listen", endpoint,
+        [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--rides-file", str(rides),
+         "--rides-poll-s", "0.2", "--listen", endpoint,
          "--recording", str(scene), "--align-to", device, "--models", str(tiny_models),
          "--results-out", str(live_results), "--annotated-out", str(tmp_path / "live.mp4"), "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for line in vehicle.stdout:
         if '"listening"' in line:
             break
+    booked = tmp_path / "rides.txt.new"
+    booked.write_text("ride-live\nnot a ride id\n")
+    booked.replace(rides)
     phone = subprocess.run(
         [sys.executable, "-m", "phone_sdk", "replay", str(scene / "imu" / f"{device}.csv"), "--ride", "ride-live",
          "--vehicle-key", vehicle_key, "--connect", endpoint, "--wait-for-vehicle", "20", "--linger", "2",
@@ -39,6 +47,9 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, si
     decisions = [e for e in events if e["event"] == "decision"]
     assert decisions and all(e["published"] for e in decisions)
     assert events[-1]["event"] == "done" and events[-1]["decisions"] == len(decisions)
+    assert [e for e in events if e["event"] == "rides"] == [
+        {"event": "rides", "followed": ["ride-live"], "unfollowed": [], "now": ["ride-live"],
+         "invalid_lines": ["not a ride id"]}]
 
     assert main(["locate", str(scene), "--models", str(tiny_models), "--out", str(tmp_path / "offline.jsonl"),
                  "--quiet"]) == 0
@@ -55,6 +66,11 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, si
         for track, distance in expected.distances.items():
             assert result.distances[track] == pytest.approx(distance, rel=1e-4, abs=1e-4)
     assert compared >= 1
+
+
+def test_run_needs_a_ride_or_a_rides_file(tmp_path, capsys) -> None:
+    assert main(["run", "--keys", str(tmp_path / "vehicle.keys"), "--video", str(tmp_path / "v.mp4")]) == 2
+    assert "--ride or --rides-file" in capsys.readouterr().err
 
 
 def test_live_run_from_a_camera_stream_ends_cleanly_when_the_stream_does(tmp_path, tiny_models, simulate_scene,

@@ -1,6 +1,7 @@
 """``python -m vehicle_sdk run``: the live vehicle — receiver, camera, perception and matching in one process.
 
-Follows the given rides, takes every frame from the camera (or a video file, or a recording folder
+Follows the given rides (``--ride``, and those listed in ``--rides-file``, which is polled while running so
+a booking agent can add and remove rides without a restart), takes every frame from the camera (or a video file, or a recording folder
 played in real time), tracks the people in it, and at every stride decides for each phone that granted
 this vehicle its IMU which person carries it. Each decision is signed and published back to the phone
 and printed as one JSON line. Optional outputs: the results lines (DESIGN.md format), an annotated MP4
@@ -21,6 +22,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from phone_sdk.pipeline import process_csv
@@ -34,6 +36,7 @@ from vehicle_sdk.perception.recording import Recording, RecordingError
 from vehicle_sdk.perception.sources import CameraSource, FrameSourceError, VideoFileSource
 from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
 from vehicle_sdk.results import WindowResult, write_results
+from vehicle_sdk.rides_file import RidesChange, RidesFile
 from vehicle_sdk.visualize import AnnotatedVideoWriter, draw_overlay, draw_timeline, write_png
 
 
@@ -41,7 +44,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("run", help="live: receive phones, track people, decide and publish matches",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--keys", type=Path, required=True, help="vehicle key file (python -m vehicle_sdk keygen)")
-    parser.add_argument("--ride", action="append", required=True, help="ride id to follow (repeatable)")
+    parser.add_argument("--ride", action="append", default=[], help="ride id to follow all along (repeatable)")
+    parser.add_argument("--rides-file", type=Path, metavar="PATH",
+                        help="text file of ride ids, one per line, re-read while running: rides added are followed, "
+                             "rides removed are unfollowed (replace it whole: write a temporary file, then rename)")
+    parser.add_argument("--rides-poll-s", type=float, default=1.0, metavar="S", help="how often to check --rides-file")
     parser.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
     parser.add_argument("--listen", action="append", default=[], help="Zenoh endpoint to listen on (repeatable)")
     parser.add_argument("--zenoh-config", type=Path, help="Zenoh JSON5 config to start from (TLS, ACL users)")
@@ -67,17 +74,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run)
 
 
-def _clock_shift_ns(receiver: VehicleReceiver, recording: Recording, device: str, ride_ids: list[str],
-                    wait_s: float, stop: threading.Event) -> int | None:
-    """Live minus recorded UTC of the first sample of ``device``'s replay, once its first batch is in."""
+def _apply_rides(receiver: VehicleReceiver, change: RidesChange, fixed: set[str]) -> None:
+    """Follow the rides the file added, unfollow those it removed (but never a ``--ride`` one); print the event."""
+    for ride_id in change.added:
+        receiver.follow(ride_id)
+    unfollowed = [ride_id for ride_id in change.removed if ride_id not in fixed]
+    for ride_id in unfollowed:
+        receiver.unfollow(ride_id)
+    line: dict[str, object] = {"event": "rides", "followed": list(change.added), "unfollowed": unfollowed,
+                               "now": sorted(receiver.rides())}
+    if change.invalid_lines:
+        line["invalid_lines"] = list(change.invalid_lines)
+    if change.error:
+        line["error"] = change.error
+    print(json.dumps(line), flush=True)
+
+
+def _clock_shift_ns(receiver: VehicleReceiver, recording: Recording, device: str, wait_s: float,
+                    stop: threading.Event, while_waiting: Callable[[], None]) -> int | None:
+    """Live minus recorded UTC of the first sample of ``device``'s replay, once its first batch is in
+    (``while_waiting`` runs between checks: the rides file may name the ride only now)."""
     recorded = process_csv(recording.path / "imu" / f"{device}.csv")
     deadline = time.monotonic() + wait_s
     while time.monotonic() < deadline and not stop.is_set():
-        for ride_id in ride_ids:
+        for ride_id in receiver.rides():
             for grant_id in receiver.grants(ride_id):
                 utc_ns = receiver.core.buffered_samples(ride_id, grant_id)[0]
                 if len(utc_ns):
                     return int(utc_ns[0]) - int(recorded.start_utc_ns)
+        while_waiting()
         time.sleep(0.05)
     return None
 
@@ -103,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     if args.align_to and not args.recording:
         print("run: --align-to needs --recording", file=sys.stderr)
+        return 2
+    if not args.ride and args.rides_file is None:
+        print("run: give --ride or --rides-file", file=sys.stderr)
         return 2
     try:
         try:
@@ -131,8 +159,21 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     started = time.monotonic()
+    rides_file = RidesFile(args.rides_file) if args.rides_file is not None else None
     with VehicleReceiver(receiver_options) as receiver:
         print(json.dumps({"event": "listening", "endpoints": list(args.listen), "rides": list(args.ride)}), flush=True)
+        next_poll = time.monotonic()
+
+        def poll_rides() -> None:
+            nonlocal next_poll
+            if rides_file is None or time.monotonic() < next_poll:
+                return
+            next_poll = time.monotonic() + args.rides_poll_s
+            change = rides_file.poll()
+            if change is not None:
+                _apply_rides(receiver, change, set(args.ride))
+
+        poll_rides()
         fps = recording.scene.fps if recording else 30.0
         latest: dict[str, WindowResult] = {}
 
@@ -144,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         if recording is not None:
             shift_ns = 0
             if args.align_to:
-                shift = _clock_shift_ns(receiver, recording, args.align_to, list(args.ride), args.wait_for_phone, stop)
+                shift = _clock_shift_ns(receiver, recording, args.align_to, args.wait_for_phone, stop, poll_rides)
                 if shift is None:
                     print(f"run: no samples from {args.align_to}'s phone within {args.wait_for_phone} s", file=sys.stderr)
                     return 4
@@ -168,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
                 for frame in frames:
                     if stop.is_set() or (args.seconds is not None and time.monotonic() - started > args.seconds):
                         break
+                    poll_rides()
                     processed = matcher.process(frame)
                     if args.annotated_out is not None:
                         if writer is None:
