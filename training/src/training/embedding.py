@@ -59,36 +59,46 @@ class WindowEmbeddings:
     track: np.ndarray
 
 
-def embed_windows(
-    encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256
-) -> WindowEmbeddings:
-    """Embed every sample's IMU (no clock shift) and every track (mean over its superpixels)."""
+def embed_imu(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, shift_samples: int = 0,
+              chunk: int = 256) -> np.ndarray:
+    """Every sample's IMU window, taken ``shift_samples`` later than the frames (within the stored margin): [Q, T, H]."""
+    if abs(shift_samples) > windows.margin_samples:
+        raise ValueError(f"shift {shift_samples} exceeds the stored margin of {windows.margin_samples} samples")
     imu_scale = np.asarray(normalisation.imu, np.float32)
-    imu_parts = [
-        encoders.imu((windows.imu[start : start + chunk, windows.margin_samples : windows.margin_samples + 3 * windows.frames] / imu_scale).astype(np.float32))
-        for start in range(0, windows.sample_count, chunk)
-    ]
+    first = windows.margin_samples + shift_samples
+    parts = [encoders.imu((windows.imu[start : start + chunk, first : first + 3 * windows.frames] / imu_scale).astype(np.float32))
+             for start in range(0, windows.sample_count, chunk)]
+    return np.concatenate(parts) if parts else np.zeros((0, windows.frames, 0), np.float32)
+
+
+def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256) -> np.ndarray:
+    """Every superpixel row with its track's shoulders and box size: [S, T, H] (row order of ``windows.flow_px``)."""
     flow_scale = np.asarray(normalisation.flow_px, np.float32)
     shoulder_scale = np.asarray(normalisation.shoulders_px, np.float32)
     box_scale = np.asarray(normalisation.box_size_px, np.float32)
-    rows = windows.flow_px.shape[0]
-    superpixel_parts = []
-    for start in range(0, rows, chunk):
+    parts = []
+    for start in range(0, windows.flow_px.shape[0], chunk):
         owner = windows.superpixel_track[start : start + chunk]
-        superpixel_parts.append(
+        parts.append(
             encoders.visual(
                 (windows.flow_px[start : start + chunk] / flow_scale).astype(np.float32),
                 (windows.shoulders_px[owner] / shoulder_scale).astype(np.float32),
                 (windows.box_size_px[owner] / box_scale).astype(np.float32),
             )
         )
-    hidden = imu_parts[0].shape[-1] if imu_parts else (superpixel_parts[0].shape[-1] if superpixel_parts else 0)
-    per_superpixel = np.concatenate(superpixel_parts) if superpixel_parts else np.zeros((0, windows.frames, hidden), np.float32)
-    tracks = windows.shoulders_px.shape[0]
-    sums = np.zeros((tracks, windows.frames, per_superpixel.shape[-1]), np.float64)
+    return np.concatenate(parts) if parts else np.zeros((0, windows.frames, 0), np.float32)
+
+
+def embed_windows(
+    encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256
+) -> WindowEmbeddings:
+    """Embed every sample's IMU (no clock shift) and every track (mean over its superpixels)."""
+    imu = embed_imu(encoders, windows, normalisation, chunk=chunk)
+    per_superpixel = embed_superpixels(encoders, windows, normalisation, chunk)
+    hidden = max(imu.shape[-1], per_superpixel.shape[-1])
+    sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, hidden), np.float64)
     np.add.at(sums, windows.superpixel_track, per_superpixel)
     counts = np.maximum(windows.track_superpixels[:, 1], 1)[:, None, None]
-    imu = np.concatenate(imu_parts) if imu_parts else np.zeros((0, windows.frames, per_superpixel.shape[-1]), np.float32)
     return WindowEmbeddings(imu=imu, track=(sums / counts).astype(np.float32))
 
 
