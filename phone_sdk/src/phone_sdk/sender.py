@@ -81,7 +81,7 @@ class PhoneSenderOptions:
         validity_minutes: how long the grant lasts (at most 30 minutes).
         cutoff_hz: low-pass cut-off of the IMU pipeline.
         boot_utc_ns: known UTC of boot for samples pushed without receipt times (replays).
-        mode: Zenoh mode (``peer``, ``client``).
+        mode: Zenoh mode (``peer``, ``client``); None keeps ``zenoh_config_file``'s mode.
         connect_endpoints, listen_endpoints: Zenoh locators, e.g. ``tcp/127.0.0.1:7447``.
         zenoh_config_file: a full Zenoh JSON5 config (TLS, credentials) to start from.
         multicast_scouting: off by default (explicit endpoints).
@@ -100,7 +100,7 @@ class PhoneSenderOptions:
     validity_minutes: float = 10.0
     cutoff_hz: float = DEFAULT_CUTOFF_HZ
     boot_utc_ns: int | None = None
-    mode: str = "peer"
+    mode: str | None = "peer"
     connect_endpoints: tuple[str, ...] = ()
     listen_endpoints: tuple[str, ...] = ()
     zenoh_config_file: Path | None = None
