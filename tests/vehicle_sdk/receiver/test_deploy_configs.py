@@ -108,21 +108,24 @@ def test_a_vehicle_sees_only_its_rides_keys(deployment, wire, net, vehicle, othe
 
 def test_the_phone_sdk_streams_to_its_vehicle_through_the_tls_router(deployment, net, vehicle):
     """The product path: phone_sdk's sender with the rider's client config (mTLS, ACL for ride A) and the
-    vehicle's receiver with its own, both through the router; the grant and every sample arrive."""
+    vehicle's receiver with its own, both through the router; the grant and the stream arrive."""
     endpoint, certs, clients = deployment
     options = VehicleReceiverOptions(keys=vehicle, rides=("ride-A",), zenoh_config_file=clients["vehicle-7"])
     with VehicleReceiver(options) as receiver:
         phone_options = PhoneSenderOptions(ride_id="ride-A", vehicle_key=vehicle.public_text, mode=None,
                                            zenoh_config_file=clients["rider-ride-A"])
         with PhoneSender(phone_options) as phone:
-            # The last 2 s of walking-like motion, delivered now (a phone catching up after connecting).
-            seconds_since_boot = time.monotonic() - 2.0 + np.arange(200) * 0.01
-            received_utc_ns = time.time_ns() - 2_000_000_000 + np.arange(200) * 10_000_000
-            walking = np.sin(2 * np.pi * 1.9 * seconds_since_boot)[:, None] * np.array([0.1, 0.2, 0.15])
-            phone.push_core_motion(seconds_since_boot, walking, 2 * walking, received_utc_ns)
+            # 2 s of walking-like motion at 100 Hz, delivered as Core Motion would: 20 samples every 0.2 s.
+            for _ in range(10):
+                time.sleep(0.2)
+                seconds_since_boot = time.monotonic() - 0.2 + np.arange(1, 21) * 0.01
+                walking = np.sin(2 * np.pi * 1.9 * seconds_since_boot)[:, None] * np.array([0.1, 0.2, 0.15])
+                phone.push_core_motion(seconds_since_boot, walking, 2 * walking)
             grant_id = phone.grant.grant_id
             assert net.wait_until(lambda: receiver.grants("ride-A") == [grant_id]), "grant through the router"
-            assert net.wait_until(lambda: len(receiver.core.buffered_samples("ride-A", grant_id)[0]) >= 190)
+            # The phone's pipeline holds its newest samples back (filter, whole batches): most of the 2 s arrive.
+            assert net.wait_until(lambda: len(receiver.core.buffered_samples("ride-A", grant_id)[0]) >= 150)
+            assert phone.stats.batches_sent >= 8 and not phone.stats.rejections
         assert receiver.rejection_counts() == {}
 
 
