@@ -35,3 +35,28 @@ def test_no_trainable_sample_is_a_clear_error(make_window, tiny, tmp_path):
     lonely = WindowSet.from_windows([make_window(rng, 1)], tiny)
     with pytest.raises(ValueError, match="no training sample"):
         train(lonely, lonely, tmp_path, tiny, progress=False)
+
+
+def test_hard_negatives_start_after_the_warm_up(make_window, tiny, tmp_path, monkeypatch):
+    """Mining runs once per epoch from ``hard_negatives_from_epoch`` on (epochs 3 and 4 of 4)."""
+    import numpy as np
+
+    from training import train as train_module
+    from training.config import EncoderConfig, TrainConfig
+    from training.windows import WindowSet
+
+    rng = np.random.default_rng(1)
+    windows = WindowSet.from_windows([make_window(rng, 3) for _ in range(8)], tiny)
+    mined = []
+    real_picker = train_module._hard_negative_picker
+
+    def counting_picker(*args):
+        mined.append(len(mined))
+        return real_picker(*args)
+
+    monkeypatch.setattr(train_module, "_hard_negative_picker", counting_picker)
+    config = TrainConfig(epochs=4, batch_size=4, threads=1, hard_negatives=True, hard_negatives_from_epoch=3,
+                         hard_negative_fraction=0.5)
+    result = train(windows, windows, tmp_path, tiny, EncoderConfig(hidden_size=8, imu_conv_channels=4), config,
+                   progress=False)
+    assert len(mined) == 2 and len(result.history) == 4

@@ -40,3 +40,21 @@ def test_hard_negative_picker_is_used(synthetic_windows, tiny):
         batch = sampler.batch(np.array([q]))
         expected = windows.box_size_px[chosen[int(q)], 0, 0] / norm.box_size_px[0]
         assert abs(batch.negative[2][0, 0, 0].item() - expected) < 1e-5
+
+
+def test_a_hard_fraction_gives_the_hardest_negative_to_about_that_share(synthetic_windows, tiny):
+    windows = synthetic_windows(count=12)
+    norm = Normalisation(imu=(1.0,) * 6, flow_px=(1.0,) * 2, shoulders_px=(1.0,) * 4, box_size_px=(1.0,) * 2)
+    chosen = {q: [t for t in windows.candidate_tracks(q) if t != windows.sample_target_track[q]][-1]
+              for q in range(windows.sample_count)}
+    sampler = TripletSampler(windows, norm, AugmentConfig.off(), tiny, seed=3,
+                             nearest_negative=lambda samples: np.array([chosen[int(q)] for q in samples]),
+                             hard_fraction=0.5)
+    hits = total = 0
+    for _ in range(40):
+        for q in sampler.samples:
+            batch = sampler.batch(np.array([q]))
+            total += 1
+            hits += batch.negative[2][0, 0, 0].item() == windows.box_size_px[chosen[int(q)], 0, 0]
+    # A random negative may be the hardest one too: among 2 or more others, at least half of the rest.
+    assert 0.5 < hits / total < 0.9

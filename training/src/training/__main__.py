@@ -66,6 +66,10 @@ def _parser() -> argparse.ArgumentParser:
     training.add_argument("--alpha", type=float, default=encoder.alpha, help="weight of the shoulder branch")
     training.add_argument("--beta", type=float, default=encoder.beta, help="weight of the box-size branch")
     training.add_argument("--hard-negatives", action="store_true", help="nearest other person as the negative")
+    training.add_argument("--hard-negatives-from", type=int, default=config.hard_negatives_from_epoch, metavar="EPOCH",
+                          help="with --hard-negatives: first epoch (1-based) that mines them; random negatives before")
+    training.add_argument("--hard-fraction", type=float, default=config.hard_negative_fraction,
+                          help="with --hard-negatives: share of samples given the hardest negative (the rest random)")
     training.add_argument("--no-augment", action="store_true", help="train without any augmentation")
     training.add_argument("--cutoff-hz", type=float, default=None, help="phone low-pass cut-off (default the phone SDK's)")
     training.add_argument("--threads", type=int, default=config.threads, help="torch CPU threads (shared machine: 1-2)")
@@ -109,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
             EncoderConfig(hidden_size=args.hidden, alpha=args.alpha, beta=args.beta),
             TrainConfig(margin_kappa=args.margin, positive_weight=args.positive_weight, epochs=args.epochs,
                         batch_size=args.batch_size, learning_rate=args.learning_rate, seed=args.seed,
-                        threads=args.threads, hard_negatives=args.hard_negatives),
+                        threads=args.threads, hard_negatives=args.hard_negatives,
+                        hard_negatives_from_epoch=args.hard_negatives_from, hard_negative_fraction=args.hard_fraction),
             AugmentConfig.off() if args.no_augment else AugmentConfig(),
             args.cutoff_hz if args.cutoff_hz is not None else DEFAULT_CUTOFF_HZ,
             progress,

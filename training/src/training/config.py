@@ -84,6 +84,10 @@ class TrainConfig:
         threads: torch CPU threads (the machine is shared: keep this at 1 or 2).
         hard_negatives: pick, of the other people in the window, the one whose mean embedding is
             nearest (instead of a random one); off by default as in the paper.
+        hard_negatives_from_epoch: with ``hard_negatives``, the first epoch (1-based) that mines them;
+            the epochs before are a warm-up with random negatives.
+        hard_negative_fraction: with ``hard_negatives``, the share of samples given the hardest
+            negative; the others keep a random one.
     """
 
     margin_kappa: float = 1.0
@@ -94,3 +98,5 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2
     hard_negatives: bool = False
+    hard_negatives_from_epoch: int = 2
+    hard_negative_fraction: float = 1.0

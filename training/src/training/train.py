@@ -168,8 +168,9 @@ def train(
         epoch_started = time.monotonic()
         imu_encoder.train()
         visual_encoder.train()
-        if config.hard_negatives and epoch > 0:
+        if config.hard_negatives and epoch + 1 >= config.hard_negatives_from_epoch:
             sampler.nearest_negative = _hard_negative_picker(imu_encoder, visual_encoder, train_windows, normalisation)
+            sampler.hard_fraction = config.hard_negative_fraction
         sums = np.zeros(4)
         batches = 0
         bar = tqdm(sampler.epoch(config.batch_size), total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}",

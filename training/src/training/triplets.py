@@ -48,6 +48,8 @@ class TripletSampler:
         seed: seed of the sampler's generator.
         nearest_negative: optional callable mapping sample rows [B] to the track row of the hardest
             negative for each; random negatives when None.
+        hard_fraction: with ``nearest_negative``, the chance that a sample gets its hardest negative
+            rather than a random one.
     """
 
     def __init__(
@@ -58,12 +60,14 @@ class TripletSampler:
         window_config: WindowConfig,
         seed: int,
         nearest_negative: Callable[[np.ndarray], np.ndarray] | None = None,
+        hard_fraction: float = 1.0,
     ) -> None:
         self.windows = windows
         self.augment = augment
         self.rng = np.random.default_rng(seed)
         self.samples = trainable_samples(windows)
         self.nearest_negative = nearest_negative
+        self.hard_fraction = hard_fraction
         self._imu_scale = np.asarray(normalisation.imu, np.float32)
         self._flow_scale = np.asarray(normalisation.flow_px, np.float32)
         self._shoulder_scale = np.asarray(normalisation.shoulders_px, np.float32)
@@ -82,11 +86,13 @@ class TripletSampler:
     def batch(self, samples: np.ndarray) -> TripletBatch:
         """The triplets of the given sample rows [B]."""
         negatives = self.nearest_negative(samples) if self.nearest_negative is not None else None
+        hard = (self.rng.random(len(samples)) < self.hard_fraction if negatives is not None
+                else np.zeros(len(samples), dtype=bool))
         imu, pos, neg = [], [], []
         for i, sample in enumerate(samples):
             imu.append(self._imu(sample))
             target = int(self.windows.sample_target_track[sample])
-            if negatives is not None:
+            if negatives is not None and hard[i]:
                 other = int(negatives[i])
             else:
                 others = self.windows.candidate_tracks(sample)
