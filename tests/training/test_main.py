@@ -38,6 +38,16 @@ def test_windows_train_evaluate_export(tmp_path, write_recording, capsys):
     assert "| 5) 3D orientation (small CNN from scratch" in text
     assert "| T = 100 frames |" in text and "| T = 200 frames |" in text and "| no low-pass" in text
     assert json.loads(report.with_suffix(".json").read_text())["simulated"] is True
+    capsys.readouterr()
+
+    # A held-out set scored on its own: without --baselines no train split is needed.
+    heldout = tmp_path / "heldout"
+    heldout.mkdir()
+    (heldout / "scene-0003").symlink_to(tmp_path / "recordings" / "scene-0003")
+    (heldout / "splits.json").write_text(json.dumps({"train": [], "val": [], "test": ["scene-0003"]}))
+    assert main(["evaluate", "--recordings", str(heldout), "--features", str(tmp_path / "features"), "--cache",
+                 str(tmp_path / "cache"), "--quiet", "--checkpoint", str(run / "best.pt")]) == 0
+    assert "| ours (torch fp32) |" in capsys.readouterr().out
 
     models = tmp_path / "models"
     assert main(["export", *data, "--checkpoint", str(run / "best.pt"), "--out", str(models)]) == 0

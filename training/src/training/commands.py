@@ -123,10 +123,12 @@ def run_evaluate(
     """
     checkpoint = Checkpoint.load(checkpoint_path)
     cutoff = float(checkpoint.extra.get("cutoff_hz", DEFAULT_CUTOFF_HZ))
-    data = load_splits(paths, checkpoint.window, cutoff, ("train", "test"), progress)
-    train_windows, test_windows = data["train"][0], data["test"][0]
+    # The train split is only needed to train baselines 5 and 6: a held-out test set can be scored alone.
+    data = load_splits(paths, checkpoint.window, cutoff, ("train", "test") if baselines else ("test",), progress)
+    test_windows = data["test"][0]
     rows: dict[str, AccuracyTable] = {"random guess": random_guess(test_windows)}
     if baselines:
+        train_windows = data["train"][0]
         rows.update(_handcrafted_rows(test_windows))
         flow = train_flow_regression(train_windows, checkpoint.window, checkpoint.encoder,
                                      replace(checkpoint.train, epochs=baseline_epochs), progress=progress)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Iterator, Protocol
 
 import numpy as np
 import torch
@@ -71,33 +71,47 @@ def embed_imu(encoders: Encoders, windows: WindowSet, normalisation: Normalisati
     return np.concatenate(parts) if parts else np.zeros((0, windows.frames, 0), np.float32)
 
 
-def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256) -> np.ndarray:
-    """Every superpixel row with its track's shoulders and box size: [S, T, H] (row order of ``windows.flow_px``)."""
+def _superpixel_chunks(encoders: Encoders, windows: WindowSet, normalisation: Normalisation,
+                       chunk: int) -> Iterator[tuple[slice, np.ndarray]]:
+    """(rows, their embeddings [rows, T, H]) for consecutive chunks of superpixel rows."""
     flow_scale = np.asarray(normalisation.flow_px, np.float32)
     shoulder_scale = np.asarray(normalisation.shoulders_px, np.float32)
     box_scale = np.asarray(normalisation.box_size_px, np.float32)
-    parts = []
     for start in range(0, windows.flow_px.shape[0], chunk):
-        owner = windows.superpixel_track[start : start + chunk]
-        parts.append(
-            encoders.visual(
-                (windows.flow_px[start : start + chunk] / flow_scale).astype(np.float32),
-                (windows.shoulders_px[owner] / shoulder_scale).astype(np.float32),
-                (windows.box_size_px[owner] / box_scale).astype(np.float32),
-            )
+        rows = slice(start, start + chunk)
+        owner = windows.superpixel_track[rows]
+        yield rows, encoders.visual(
+            (windows.flow_px[rows] / flow_scale).astype(np.float32),
+            (windows.shoulders_px[owner] / shoulder_scale).astype(np.float32),
+            (windows.box_size_px[owner] / box_scale).astype(np.float32),
         )
+
+
+def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256) -> np.ndarray:
+    """Every superpixel row with its track's shoulders and box size: [S, T, H] (row order of ``windows.flow_px``).
+
+    Holds S × T × H floats: for validation and test sets. :func:`embed_windows` never holds them all.
+    """
+    parts = [part for _, part in _superpixel_chunks(encoders, windows, normalisation, chunk)]
     return np.concatenate(parts) if parts else np.zeros((0, windows.frames, 0), np.float32)
 
 
 def embed_windows(
     encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256
 ) -> WindowEmbeddings:
-    """Embed every sample's IMU (no clock shift) and every track (mean over its superpixels)."""
+    """Embed every sample's IMU (no clock shift) and every track (mean over its superpixels).
+
+    Superpixel embeddings are summed into their track chunk by chunk, so memory grows with tracks, not with
+    superpixels (a training set has about eight of those per track).
+    """
     imu = embed_imu(encoders, windows, normalisation, chunk=chunk)
-    per_superpixel = embed_superpixels(encoders, windows, normalisation, chunk)
-    hidden = max(imu.shape[-1], per_superpixel.shape[-1])
-    sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, hidden), np.float64)
-    np.add.at(sums, windows.superpixel_track, per_superpixel)
+    sums: np.ndarray | None = None
+    for rows, part in _superpixel_chunks(encoders, windows, normalisation, chunk):
+        if sums is None:
+            sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, part.shape[-1]), np.float64)
+        np.add.at(sums, windows.superpixel_track[rows], part)
+    if sums is None:
+        sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, imu.shape[-1]), np.float64)
     counts = np.maximum(windows.track_superpixels[:, 1], 1)[:, None, None]
     return WindowEmbeddings(imu=imu, track=(sums / counts).astype(np.float32))
 
