@@ -17,7 +17,8 @@ from vehicle_sdk.__main__ import main as vehicle_main
 
 # config key → the run command's option; lists repeat the option.
 OPTIONS = {
-    "keys": "--keys", "rides": "--ride", "rides_file": "--rides-file", "rides_poll_s": "--rides-poll-s", "listen": "--listen", "connect": "--connect", "zenoh_config": "--zenoh-config",
+    "keys": "--keys", "rides": "--ride", "rides_file": "--rides-file", "rides_poll_s": "--rides-poll-s",
+    "listen": "--listen", "connect": "--connect", "zenoh_config": "--zenoh-config",
     "camera": "--camera", "video": "--video", "recording": "--recording", "models": "--models",
     "precision": "--precision", "detector": "--detector", "detect_every": "--detect-every",
     "pose_every": "--pose-every", "settle_ms": "--settle-ms", "seconds": "--seconds", "results_out": "--results-out",

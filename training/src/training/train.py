@@ -153,7 +153,8 @@ def train(
     visual_encoder = VisualEncoder(encoder)
     parameters = list(imu_encoder.parameters()) + list(visual_encoder.parameters())
     optimiser = torch.optim.Adam(parameters, lr=config.learning_rate)
-    sampler = TripletSampler(train_windows, normalisation, augment, window, config.seed)
+    sampler = TripletSampler(train_windows, normalisation, augment, window, config.seed,
+                             hard_fraction=config.hard_negative_fraction)
     if len(sampler) == 0:
         raise ValueError("no training sample has enough motion and two or more candidates")
     steps_per_epoch = -(-len(sampler) // config.batch_size)
@@ -170,7 +171,6 @@ def train(
         visual_encoder.train()
         if config.hard_negatives and epoch + 1 >= config.hard_negatives_from_epoch:
             sampler.nearest_negative = _hard_negative_picker(imu_encoder, visual_encoder, train_windows, normalisation)
-            sampler.hard_fraction = config.hard_negative_fraction
         sums = np.zeros(4)
         batches = 0
         bar = tqdm(sampler.epoch(config.batch_size), total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}",

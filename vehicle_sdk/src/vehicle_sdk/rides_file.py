@@ -59,8 +59,8 @@ class RidesFile:
 
     path: Path
     rides: list[str] = field(default_factory=list)
-    _stamp: tuple[int, int, int] | None = None
-    _last_error: str | None = None
+    _stamp: tuple[int, int, int] | None = field(default=None, init=False, repr=False)
+    _last_error: str | None = field(default=None, init=False, repr=False)
 
     def poll(self) -> RidesChange | None:
         """Re-read the file if it changed (modification time, size or inode); None when nothing changed.
