@@ -60,3 +60,34 @@ def test_hard_negatives_start_after_the_warm_up(make_window, tiny, tmp_path, mon
     result = train(windows, windows, tmp_path, tiny, EncoderConfig(hidden_size=8, imu_conv_channels=4), config,
                    progress=False)
     assert len(mined) == 2 and len(result.history) == 4
+
+
+def test_window_negatives_learn_the_synthetic_match(make_window, tiny, tmp_path):
+    import numpy as np
+
+    from training.config import EncoderConfig, TrainConfig
+    from training.windows import WindowSet
+
+    def windows(count: int, seed: int) -> WindowSet:
+        rng = np.random.default_rng(seed)
+        return WindowSet.from_windows([make_window(rng, int(rng.integers(2, 6))) for _ in range(count)], tiny)
+
+    config = TrainConfig(epochs=25, batch_size=32, learning_rate=1e-2, threads=1, negatives="window")
+    result = train(windows(200, 0), windows(40, 1), tmp_path, tiny, EncoderConfig(hidden_size=16, imu_conv_channels=8),
+                   config, progress=False)
+    assert result.best_val.pooled() >= 0.8
+    assert result.history[-1].loss < result.history[0].loss
+    assert Checkpoint.load(result.checkpoint).train.negatives == "window"
+
+
+@pytest.mark.parametrize("config", [{"negatives": "window", "hard_negatives": True}, {"negatives": "some"}])
+def test_contradictory_negative_settings_are_a_clear_error(make_window, tiny, tmp_path, config):
+    import numpy as np
+
+    from training.config import TrainConfig
+    from training.windows import WindowSet
+
+    rng = np.random.default_rng(0)
+    windows = WindowSet.from_windows([make_window(rng, 3) for _ in range(2)], tiny)
+    with pytest.raises(ValueError, match="negatives"):
+        train(windows, windows, tmp_path, tiny, config=TrainConfig(threads=1, **config), progress=False)

@@ -70,6 +70,11 @@ def _parser() -> argparse.ArgumentParser:
                           help="with --hard-negatives: first epoch (1-based) that mines them; random negatives before")
     training.add_argument("--hard-fraction", type=float, default=config.hard_negative_fraction,
                           help="with --hard-negatives: share of samples given the hardest negative (the rest random)")
+    training.add_argument("--negatives", choices=["one", "window"], default=config.negatives,
+                          help="one other person per sample (the paper) or every other person of the window, "
+                               "through a soft minimum")
+    training.add_argument("--softmin-temperature", type=float, default=config.softmin_temperature, metavar="TAU",
+                          help="with --negatives window: temperature of the soft minimum over negatives")
     training.add_argument("--no-augment", action="store_true", help="train without any augmentation")
     training.add_argument("--cutoff-hz", type=float, default=None, help="phone low-pass cut-off (default the phone SDK's)")
     training.add_argument("--threads", type=int, default=config.threads, help="torch CPU threads (shared machine: 1-2)")
@@ -114,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
             TrainConfig(margin_kappa=args.margin, positive_weight=args.positive_weight, epochs=args.epochs,
                         batch_size=args.batch_size, learning_rate=args.learning_rate, seed=args.seed,
                         threads=args.threads, hard_negatives=args.hard_negatives,
-                        hard_negatives_from_epoch=args.hard_negatives_from, hard_negative_fraction=args.hard_fraction),
+                        hard_negatives_from_epoch=args.hard_negatives_from, hard_negative_fraction=args.hard_fraction,
+                        negatives=args.negatives, softmin_temperature=args.softmin_temperature),
             AugmentConfig.off() if args.no_augment else AugmentConfig(),
             args.cutoff_hz if args.cutoff_hz is not None else DEFAULT_CUTOFF_HZ,
             progress,

@@ -88,6 +88,11 @@ class TrainConfig:
             the epochs before are a warm-up with random negatives.
         hard_negative_fraction: with ``hard_negatives``, the share of samples given the hardest
             negative; the others keep a random one.
+        negatives: ``"one"``, one other person of the window per sample (the paper), or
+            ``"window"``, every other person of the window at once through a soft minimum
+            (:func:`training.losses.window_triplet_with_positive_l2`).
+        softmin_temperature: with ``negatives="window"``, the soft minimum's temperature τ, in
+            embedding distance units.
     """
 
     margin_kappa: float = 1.0
@@ -100,3 +105,5 @@ class TrainConfig:
     hard_negatives: bool = False
     hard_negatives_from_epoch: int = 2
     hard_negative_fraction: float = 1.0
+    negatives: str = "one"
+    softmin_temperature: float = 0.5

@@ -20,10 +20,11 @@ from training.augment import AugmentConfig
 from training.config import EncoderConfig, TrainConfig, WindowConfig
 from training.embedding import TorchEncoders, candidate_distances, embed_windows
 from training.evaluation import AccuracyTable, score
-from training.losses import triplet_with_positive_l2
+from training.losses import LossTerms, triplet_with_positive_l2, window_triplet_with_positive_l2
 from training.models import ImuEncoder, VisualEncoder
 from training.normalisation import Normalisation
-from training.triplets import TripletSampler
+from training.triplets import TripletBatch, TripletSampler
+from training.window_batches import WindowBatch, WindowBatchSampler
 from training.windows import WindowSet
 
 CHECKPOINT_NAME = "best.pt"
@@ -143,7 +144,8 @@ def train(
     ``history.json`` and ``training_curve.png`` into ``out_dir``.
 
     Raises:
-        ValueError: when the training windows hold no sample that can form a triplet.
+        ValueError: when the training windows hold no sample that can form a triplet, or when
+            ``config`` asks for hard negatives with window negatives or names unknown negatives.
     """
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
@@ -153,11 +155,11 @@ def train(
     visual_encoder = VisualEncoder(encoder)
     parameters = list(imu_encoder.parameters()) + list(visual_encoder.parameters())
     optimiser = torch.optim.Adam(parameters, lr=config.learning_rate)
-    sampler = TripletSampler(train_windows, normalisation, augment, window, config.seed,
-                             hard_fraction=config.hard_negative_fraction)
+    sampler = _sampler(train_windows, normalisation, augment, window, config)
     if len(sampler) == 0:
         raise ValueError("no training sample has enough motion and two or more candidates")
-    steps_per_epoch = -(-len(sampler) // config.batch_size)
+    steps_per_epoch = (sampler.steps(config.batch_size) if isinstance(sampler, WindowBatchSampler)
+                       else -(-len(sampler) // config.batch_size))
     scheduler = torch.optim.lr_scheduler.OneCycleLR(
         optimiser, max_lr=config.learning_rate, total_steps=config.epochs * steps_per_epoch
     )
@@ -169,20 +171,14 @@ def train(
         epoch_started = time.monotonic()
         imu_encoder.train()
         visual_encoder.train()
-        if config.hard_negatives and epoch + 1 >= config.hard_negatives_from_epoch:
+        if isinstance(sampler, TripletSampler) and config.hard_negatives and epoch + 1 >= config.hard_negatives_from_epoch:
             sampler.nearest_negative = _hard_negative_picker(imu_encoder, visual_encoder, train_windows, normalisation)
         sums = np.zeros(4)
         batches = 0
         bar = tqdm(sampler.epoch(config.batch_size), total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}",
                    disable=not progress, leave=False)
         for batch in bar:
-            terms = triplet_with_positive_l2(
-                imu_encoder(batch.imu),
-                visual_encoder(*batch.positive),
-                visual_encoder(*batch.negative),
-                config.margin_kappa,
-                config.positive_weight,
-            )
+            terms = _batch_loss(batch, imu_encoder, visual_encoder, config)
             optimiser.zero_grad()
             terms.total.backward()
             torch.nn.utils.clip_grad_norm_(parameters, 5.0)
@@ -207,6 +203,27 @@ def train(
     (out_dir / "history.json").write_text(json.dumps([asdict(r) for r in history], indent=1) + "\n")
     plot_curve(history, out_dir / "training_curve.png")
     return TrainResult(checkpoint_path, best_epoch, best_table, history, seconds)
+
+
+def _sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentConfig, window: WindowConfig,
+             config: TrainConfig) -> TripletSampler | WindowBatchSampler:
+    if config.negatives == "window":
+        if config.hard_negatives:
+            raise ValueError("hard negatives are for one negative per sample; window negatives already see them all")
+        return WindowBatchSampler(windows, normalisation, augment, window, config.seed)
+    if config.negatives != "one":
+        raise ValueError(f"negatives must be 'one' or 'window', not {config.negatives!r}")
+    return TripletSampler(windows, normalisation, augment, window, config.seed, hard_fraction=config.hard_negative_fraction)
+
+
+def _batch_loss(batch: TripletBatch | WindowBatch, imu_encoder: ImuEncoder, visual_encoder: VisualEncoder,
+                config: TrainConfig) -> LossTerms:
+    if isinstance(batch, WindowBatch):
+        return window_triplet_with_positive_l2(
+            imu_encoder(batch.imu), visual_encoder(*batch.candidates), batch.pair_sample, batch.pair_candidate,
+            batch.target_candidate, config.margin_kappa, config.positive_weight, config.softmin_temperature)
+    return triplet_with_positive_l2(imu_encoder(batch.imu), visual_encoder(*batch.positive),
+                                    visual_encoder(*batch.negative), config.margin_kappa, config.positive_weight)
 
 
 def _fmt(value: float | None) -> str:

@@ -90,29 +90,34 @@ class TripletSampler:
                 else np.zeros(len(samples), dtype=bool))
         imu, pos, neg = [], [], []
         for i, sample in enumerate(samples):
-            imu.append(self._imu(sample))
+            imu.append(self.draw_imu(sample))
             target = int(self.windows.sample_target_track[sample])
             if negatives is not None and hard[i]:
                 other = int(negatives[i])
             else:
                 others = self.windows.candidate_tracks(sample)
                 other = int(self.rng.choice(others[others != target]))
-            pos.append(self._superpixel(target))
-            neg.append(self._superpixel(other))
+            pos.append(self.draw_superpixel(target))
+            neg.append(self.draw_superpixel(other))
         return TripletBatch(
             imu=torch.from_numpy(np.stack(imu)),
-            positive=_stack(pos),
-            negative=_stack(neg),
+            positive=stack_inputs(pos),
+            negative=stack_inputs(neg),
         )
 
-    def _imu(self, sample: int) -> np.ndarray:
+    def draw_imu(self, sample: int) -> np.ndarray:
+        """One sample's IMU window, clock-shifted and noised as ``augment`` says, normalised: [3 T, 6]."""
         shift = clock_shift_samples(self.rng, self.augment, self._imu_rate, self.windows.margin_samples)
         imu = self.windows.imu_window(sample, shift)
         if self.augment.acceleration_noise_mps2 or self.augment.rotation_noise_radps:
             imu = add_imu_noise(self.rng, imu, self.augment)
         return (imu / self._imu_scale).astype(np.float32)
 
-    def _superpixel(self, track: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def draw_superpixel(self, track: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One random superpixel of a track with its shoulders and box, augmented, normalised.
+
+        Returns flow [T, 2], shoulders [T, 4], box_size [T, 2].
+        """
         row = int(self.rng.choice(self.windows.superpixel_rows(track)))
         flow = self.windows.flow_px[row]
         shoulders = self.windows.shoulders_px[track]
@@ -126,7 +131,8 @@ class TripletSampler:
         )
 
 
-def _stack(parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def stack_inputs(parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Stack per-row (flow, shoulders, box_size) triples into batch tensors [B, T, ·]."""
     flow, shoulders, box = zip(*parts)
     return (
         torch.from_numpy(np.stack(flow)),
