@@ -14,7 +14,8 @@ For every scene of the dataset's ``val_*`` and ``test_*`` folders (or prefixed o
 3. one window alone, on the same windows: the evidence fitted on validation the same way but without memory
    (λ → 0), with its own match threshold, its decisions; the evidence's pick (highest posterior) per window,
    sequential (the fitted λ, and λ = 0.8) against one window alone; and (``--curves``) both decision rules' coverage,
-   match accuracy and rider-absent false-match rate at every threshold: what following track identities buys;
+   match accuracy and share of rider-absent rides with any false match at every threshold, and both rules' rates
+   (per window and per ride, and how often a ride's first match is right): what following track identities buys;
 4. rider absent: the same test windows with the carrier's tracks removed from the candidates (what the
    camera shows when the rider is not there), replayed: every ``match`` is a false match;
 5. engine cost per window and phone (IMU + every candidate through the encoders, evidence), int8 and fp32.
@@ -35,18 +36,21 @@ from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.engine import EngineOptions, MatchEngine, replay
 from vehicle_sdk.evaluate_command import Truth, add_scores, labelled_sequences, score_folder, seconds_to_first_match
 from vehicle_sdk.evaluation import Score, format_table
-from vehicle_sdk.features import read_feature_cache, window_features, window_starts
+from vehicle_sdk.features import read_feature_cache, track_overlaps, window_features, window_starts
 from vehicle_sdk.locate import locate
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
 from vehicle_sdk.matching.calibration import (
     MATCH_THRESHOLDS,
     ONE_WINDOW_FORGETTING,
     LabelledWindow,
+    Outcome,
     absent_sequences,
+    decision_rates,
     expected_calibration_error,
     fit_evidence,
     outcomes,
     reliability,
+    sequence_outcomes,
 )
 from vehicle_sdk.perception.recording import Recording
 
@@ -124,7 +128,7 @@ def engine_cost_ms(encoders: Encoders, folder: Path, repeats: int = 3) -> float:
         tracks = window_features(log, start, options)
         for _ in range(repeats):
             began = time.perf_counter()
-            engine.decide("bench", start, tracks, imu)
+            engine.decide("bench", start, tracks, imu, None, track_overlaps(log, start, options.window_frames))
             timings.append((time.perf_counter() - began) * 1e3)
     return statistics.median(timings)
 
@@ -189,13 +193,15 @@ def main() -> None:
         "pick_accuracy_sequential_lambda_0.8": pick_accuracy(tested, replace(evidence, forgetting=0.8)),
         "calibration": asdict(evidence),
     }
+    test_sequences = sequences_of(tested)
+    summary["decision_rates_sequential"] = asdict(decision_rates(test_sequences, evidence))
+    summary["decision_rates_one_window_alone"] = asdict(decision_rates(test_sequences, one_window))
     print(format_table({"engine (nearest candidate)": total}))
     print(json.dumps({k: v for k, v in summary.items() if k != "test"}, indent=2))
     print(json.dumps({k: total.as_dict()[k] for k in ("coverage", "match_accuracy", "false_match_rate_when_absent", "excluded")}))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
     if args.curves:
-        test_sequences = sequences_of(tested)
         plot_curves({"sequential": (evidence, decision_curve(test_sequences, evidence)),
                      "one window alone": (one_window, decision_curve(test_sequences, one_window))},
                     args.curves, encoders.describe())
@@ -207,20 +213,27 @@ def main() -> None:
 
 def decision_curve(sequences: list[list[LabelledWindow]], options: EvidenceOptions) -> dict[str, list[float]]:
     """At every :data:`MATCH_THRESHOLDS` value: coverage and accuracy of MATCH over the windows with the carrier in
-    view, and the share of the rider-absent copies' windows decided MATCH (the other parameters as in ``options``)."""
+    view, and the share of the rider-absent copies (rides) with any window decided MATCH (the other parameters as in
+    ``options``)."""
     import numpy as np
 
+    def matchable(o: Outcome) -> float:
+        """The outcome's confidence where its track may be named MATCH at all (no crossing), else 0."""
+        return o.confidence if o.track_overlap_iou <= options.crossing_iou else 0.0
+
     present = [o for o in outcomes(sequences, options) if o.carrier_track_id is not None]
-    confidence = np.array([o.confidence for o in present])
+    confidence = np.array([matchable(o) for o in present])
     right = np.array([o.track_id == o.carrier_track_id for o in present])
-    absent = np.array([o.confidence for o in outcomes(absent_sequences(sequences), options)])
-    curve: dict[str, list[float]] = {"threshold": [], "coverage": [], "match_accuracy": [], "absent_false_match_rate": []}
+    absent_rides = [ride for ride in sequence_outcomes(absent_sequences(sequences), options) if ride]
+    ride_peak = np.array([max(matchable(o) for o in ride) for ride in absent_rides])
+    curve: dict[str, list[float]] = {"threshold": [], "coverage": [], "match_accuracy": [],
+                                     "absent_ride_false_match_rate": []}
     for threshold in MATCH_THRESHOLDS:
         matched = confidence >= threshold
         curve["threshold"].append(float(threshold))
         curve["coverage"].append(float(matched.mean()))
         curve["match_accuracy"].append(float(right[matched].mean()) if matched.any() else float("nan"))
-        curve["absent_false_match_rate"].append(float((absent >= threshold).mean()))
+        curve["absent_ride_false_match_rate"].append(float((ride_peak >= threshold).mean()))
     return curve
 
 
@@ -235,14 +248,14 @@ def plot_curves(curves: dict[str, tuple[EvidenceOptions, dict[str, list[float]]]
     figure, (left, right) = plt.subplots(1, 2, figsize=(9.6, 4.2))
     for (name, (options, curve)), colour in zip(curves.items(), ("tab:blue", "tab:orange")):
         at = curve["threshold"].index(round(options.match_probability, 3))
-        for axes, key in ((left, "match_accuracy"), (right, "absent_false_match_rate")):
+        for axes, key in ((left, "match_accuracy"), (right, "absent_ride_false_match_rate")):
             axes.plot(curve["coverage"], curve[key], color=colour, label=name)
             axes.plot(curve["coverage"][at], curve[key][at], "o", color=colour,
                       label=f"{name}: fitted threshold {options.match_probability:.3f}")
     left.set(xlabel="coverage (windows with the rider in view decided MATCH)", ylabel="accuracy of MATCH decisions",
              ylim=(0.8, 1.005), title="Rider in view")
     right.set(xlabel="coverage (windows with the rider in view decided MATCH)",
-              ylabel="windows decided MATCH with the rider hidden", title="Rider hidden (false matches)")
+              ylabel="rides with any MATCH while the rider is hidden", title="Rider hidden (false matches)")
     for axes in (left, right):
         axes.set_xlim(0, 0.7)
         axes.grid(alpha=0.3)

@@ -144,6 +144,17 @@ def test_replay_decides_stored_distances_again_and_can_hide_the_rider():
     assert hidden[-1].decision is Decision.NOT_VISIBLE
 
 
+def test_a_crossing_track_is_not_matched_and_replay_keeps_the_reason():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.9, 2: 0.5, 3: 1.2}
+    engine = MatchEngine(encoders, OPTIONS)
+    stored = [engine.decide("rider", 20 * w, [_track(1), _track(2), _track(3)], _imu(), None, {2: 0.6, 3: 0.6})
+              for w in range(4)]
+    assert all(d.result.decision is Decision.UNCERTAIN and d.result.track_id == 2 for d in stored)
+    assert stored[-1].result.overlaps == {1: 0.0, 2: 0.6, 3: 0.6}
+    assert replay([d.result for d in stored], OPTIONS.evidence)[-1].decision is Decision.UNCERTAIN
+
+
 def test_a_calibration_fitted_for_other_files_is_ignored(tiny_models):
     card = read_card(tiny_models)
     write_calibration(tiny_models, EvidenceOptions(margin_temperature=0.5), {"model_files_sha256": {"x.onnx": "0"}})

@@ -11,6 +11,7 @@ from vehicle_sdk.features import (
     fill_short_gaps,
     iter_windows,
     read_feature_cache,
+    track_overlaps,
     window_features,
     window_starts,
     write_feature_cache,
@@ -154,3 +155,20 @@ def test_a_log_built_from_recent_frames_gives_the_same_windows_and_forgetting_fr
         np.testing.assert_array_equal(got.k, want.k)
         np.testing.assert_array_equal(got.v, want.v)
     assert len(builder.build().track_frame) == len(recent.track_frame)
+
+
+def _boxes_log(boxes_by_frame: list[dict[int, list[float]]]):
+    builder = PerceptionLogBuilder((691, 389))
+    for f, boxes in enumerate(boxes_by_frame):
+        ids = list(boxes)
+        builder.add_frame(1_000 + f, ids, [boxes[i] for i in ids], np.zeros((len(ids), 2, 3)), [], [], [])
+    return builder.build()
+
+
+def test_track_overlaps_give_each_track_its_largest_iou_with_another_inside_the_window() -> None:
+    apart = {1: [0, 0, 10, 10], 2: [50, 0, 60, 10]}
+    touching = {1: [0, 0, 10, 10], 2: [5, 0, 15, 10], 3: [200, 0, 210, 10]}   # IoU of 1 and 2 = 50 / 150
+    log = _boxes_log([apart, touching, apart, apart])
+    overlaps = track_overlaps(log, 0, 4)
+    assert overlaps[1] == pytest.approx(1 / 3) and overlaps[2] == pytest.approx(1 / 3) and overlaps[3] == 0.0
+    assert track_overlaps(log, 2, 2) == {1: 0.0, 2: 0.0}

@@ -9,7 +9,7 @@ from vehicle_sdk.results import ResultsFormatError, WindowResult, read_results, 
 def _result(**overrides) -> WindowResult:
     fields = dict(
         device="phone_0", window_start_frame=20, window_end_frame=169, decision=Decision.MATCH, track_id=3,
-        box_px=(10.0, 20.0, 30.0, 80.0), confidence=0.9, distances={3: 0.2, 5: 1.1},
+        box_px=(10.0, 20.0, 30.0, 80.0), confidence=0.9, distances={3: 0.2, 5: 1.1}, overlaps={3: 0.0, 5: 0.4},
     )
     fields.update(overrides)
     return WindowResult(**fields)
@@ -17,12 +17,19 @@ def _result(**overrides) -> WindowResult:
 
 def test_lines_round_trip_in_the_design_format(tmp_path) -> None:
     path = tmp_path / "results.jsonl"
-    results = [_result(), _result(decision=Decision.NOT_VISIBLE, track_id=None, box_px=None, distances={})]
+    results = [_result(), _result(decision=Decision.NOT_VISIBLE, track_id=None, box_px=None, distances={}, overlaps={})]
     assert write_results(path, results) == 2
     first = json.loads(path.read_text().splitlines()[0])
-    assert set(first) == {"device", "window_start_frame", "window_end_frame", "decision", "track_id", "box", "confidence", "distances"}
-    assert first["distances"] == {"3": 0.2, "5": 1.1}
+    assert set(first) == {"device", "window_start_frame", "window_end_frame", "decision", "track_id", "box", "confidence",
+                          "distances", "overlap_iou"}
+    assert first["distances"] == {"3": 0.2, "5": 1.1} and first["overlap_iou"] == {"3": 0.0, "5": 0.4}
     assert read_results(path) == results
+
+
+def test_lines_without_overlaps_read_as_none(tmp_path) -> None:
+    document = _result().to_json()
+    del document["overlap_iou"]
+    assert WindowResult.from_json(document).overlaps == {}
 
 
 @pytest.mark.parametrize(

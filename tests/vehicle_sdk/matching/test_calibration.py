@@ -23,9 +23,21 @@ def test_the_fit_keeps_matches_accurate_and_rare_with_the_rider_absent() -> None
     sequences = [_sequence(rng) for _ in range(8)]
     evidence, nll = calibration.fit_evidence(sequences)
     rates = calibration.decision_rates(sequences, evidence)
-    assert rates.coverage > 0 and rates.match_accuracy >= 0.95 and rates.absent_false_match_rate <= 0.02
+    assert rates.coverage > 0 and rates.match_accuracy >= 0.95 and rates.absent_ride_false_match_rate <= 0.05
     assert np.isfinite(nll)
     assert calibration.sequential_nll(sequences + calibration.absent_sequences(sequences), evidence) == pytest.approx(nll)
+
+
+def test_rider_absent_false_matches_are_counted_per_ride_and_first_matches_scored() -> None:
+    """Two rides whose rider-absent copies are one fooled by a look-alike (track 2) in all three windows, one never."""
+    options = EvidenceOptions(margin_temperature=0.1, gate_temperature=0.1, absent_distance=1.0, forgetting=0.5,
+                              match_probability=0.9)
+    fooled = [LabelledWindow({1: 0.2, 2: 0.3, 3: 1.5}, 1)] * 3
+    clean = [LabelledWindow({1: 0.2, 2: 1.6, 3: 1.5}, 1)] * 3
+    rates = calibration.decision_rates([fooled, clean], options)
+    assert rates.absent_false_match_rate == pytest.approx(3 / 6)
+    assert rates.absent_ride_false_match_rate == pytest.approx(1 / 2)
+    assert rates.first_match_accuracy == 1.0
 
 
 def test_the_fit_finds_matches_when_distances_shift_from_phone_to_phone() -> None:

@@ -21,6 +21,20 @@ def test_a_consistently_nearest_track_becomes_a_match_sooner_than_one_window_all
     assert verdicts[-1].confidence > first.confidence
 
 
+def test_a_track_crossing_another_is_not_named_match_but_keeps_its_evidence() -> None:
+    evidence = SequentialEvidence(OPTIONS)
+    window = {1: 0.6, 2: 0.7, 3: 1.1}
+    for _ in range(4):
+        crossing = evidence.update(window, overlaps={1: 0.5, 2: 0.5})
+        assert crossing.decision is not Decision.MATCH
+    clear = evidence.update(window, overlaps={1: OPTIONS.crossing_iou, 2: 0.5})
+    assert clear.decision is Decision.MATCH and clear.track_id == 1
+    assert crossing.track_id == 1 and crossing.confidence > OPTIONS.match_probability
+    plain = SequentialEvidence(OPTIONS)
+    same = [plain.update(window) for _ in range(5)][-1]
+    assert clear.confidence == pytest.approx(same.confidence)
+
+
 def test_which_one_does_not_depend_on_a_shift_of_every_distance() -> None:
     """A phone whose distances all sit higher (carried differently) still gets its nearest track named, with
     the same share of the in-view odds: the margin, not the level, says which one."""
@@ -101,7 +115,8 @@ def test_reset_forgets_everything() -> None:
 
 
 @pytest.mark.parametrize("bad", [dict(margin_temperature=0), dict(gate_temperature=-1), dict(forgetting=0),
-                                 dict(forgetting=1.0), dict(match_probability=0), dict(absent_distance=math.nan)])
+                                 dict(forgetting=1.0), dict(match_probability=0), dict(absent_distance=math.nan),
+                                 dict(crossing_iou=1.5)])
 def test_options_out_of_range_are_refused(bad) -> None:
     with pytest.raises(ValueError):
         EvidenceOptions(**bad)

@@ -160,6 +160,7 @@ class MatchEngine:
         tracks: Sequence[TrackWindow],
         imu: ImuWindow | None,
         boxes: Mapping[int, tuple[float, float, float, float] | None] | None = None,
+        overlaps: Mapping[int, float] | None = None,
     ) -> Decided:
         """The decision for ``device`` in the window starting at ``start_frame``.
 
@@ -167,6 +168,8 @@ class MatchEngine:
             tracks: the window's candidate tracks (``vehicle_sdk.features.window_features``).
             imu: the phone's IMU window over the same UTC interval, or None when none is held.
             boxes: track id → box ``(x, y, w, h)`` px at the window's last frame, for the results line.
+            overlaps: track id → largest box overlap with another track in the window
+                (``vehicle_sdk.features.track_overlaps``); a crossing track is not named MATCH.
 
         A window without IMU (or with under ``min_imu_coverage`` of it measured) adds no evidence and is
         ``uncertain`` with no candidate: nothing is known about that phone there. So is every window
@@ -182,20 +185,22 @@ class MatchEngine:
         distances = self.encoders.distances(imu.samples, tracks)
         moving = has_sufficient_motion(imu.samples[:, :3], self.options.low_motion_std_mps2)
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
-        return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes)
+        candidate_overlaps = {t: float((overlaps or {}).get(t, 0.0)) for t in distances}
+        return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes, candidate_overlaps)
 
 
 def _decided(evidence: SequentialEvidence, device: str, start_frame: int, end_frame: int,
              distances: Mapping[int, float], moving: bool,
-             boxes: Mapping[int, tuple[float, float, float, float] | None]) -> Decided:
-    verdict = evidence.update(distances, sufficient_motion=moving)
+             boxes: Mapping[int, tuple[float, float, float, float] | None], overlaps: Mapping[int, float]) -> Decided:
+    verdict = evidence.update(distances, sufficient_motion=moving, overlaps=overlaps)
     nearest = min(distances, key=distances.__getitem__) if distances else None
     # The results line names the nearest candidate (the paper's protocol scores it in every window);
     # when the evidence has picked one it is the evidence's pick, which the confidence belongs to.
     track = verdict.track_id if verdict.decision is Decision.MATCH else nearest
     confidence = verdict.posteriors.get(track, 0.0) if track is not None else 0.0
     result = WindowResult(device, start_frame, end_frame, verdict.decision, track,
-                          boxes.get(track) if track is not None else None, float(confidence), dict(distances))
+                          boxes.get(track) if track is not None else None, float(confidence), dict(distances),
+                          dict(overlaps))
     return Decided(result, verdict)
 
 
@@ -220,6 +225,7 @@ def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
         state = states.setdefault(result.device, SequentialEvidence(evidence))
         moving = result.decision is not Decision.INSUFFICIENT_MOTION
         boxes = {result.track_id: result.box_px} if result.track_id is not None else {}
+        overlaps = {t: v for t, v in result.overlaps.items() if t in distances}
         out.append(_decided(state, result.device, result.window_start_frame, result.window_end_frame,
-                            distances, moving, boxes).result)
+                            distances, moving, boxes, overlaps).result)
     return out

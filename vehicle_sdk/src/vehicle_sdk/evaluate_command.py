@@ -114,7 +114,7 @@ def labelled_sequences(results: Sequence[WindowResult], truth: Truth) -> list[li
         if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
             continue
         per_device.setdefault(result.device, []).append(
-            LabelledWindow(result.distances, carrier if carrier in result.distances else None))
+            LabelledWindow(result.distances, carrier if carrier in result.distances else None, result.overlaps))
     return list(per_device.values())
 
 

@@ -304,6 +304,33 @@ def _superpixel_flows(
     return np.stack(flows), np.array(ids, np.int64)
 
 
+def track_overlaps(log: PerceptionLog, start_frame: int, window_frames: int) -> dict[int, float]:
+    """Per track seen in the window ``[start_frame, start_frame + window_frames)``: the largest intersection
+    over union of its box with another track's box in the same frame (0.0 when it never touched one).
+
+    Where two people's boxes overlap, a tracker can swap their identities and each track's window
+    mixes both people's motion: the engine does not name such a track the rider in that window.
+    """
+    rows = np.flatnonzero((log.track_frame >= start_frame) & (log.track_frame < start_frame + window_frames))
+    overlaps = {int(track): 0.0 for track in np.unique(log.track_id[rows])}
+    rows = rows[np.argsort(log.track_frame[rows], kind="stable")]
+    frames = log.track_frame[rows]
+    cuts = np.flatnonzero(np.diff(frames)) + 1
+    for same_frame in np.split(rows, cuts):
+        if len(same_frame) < 2:
+            continue
+        box = log.track_xyxy_px[same_frame].astype(np.float64)
+        low = np.maximum(box[:, None, :2], box[None, :, :2])
+        high = np.minimum(box[:, None, 2:], box[None, :, 2:])
+        intersection = np.prod(np.clip(high - low, 0, None), axis=2)
+        area = np.prod(box[:, 2:] - box[:, :2], axis=1)
+        iou = intersection / np.maximum(area[:, None] + area[None, :] - intersection, 1e-9)
+        np.fill_diagonal(iou, 0.0)
+        for track, value in zip(log.track_id[same_frame], iou.max(axis=1)):
+            overlaps[int(track)] = max(overlaps[int(track)], float(value))
+    return overlaps
+
+
 def window_starts(frame_count: int, options: FeatureOptions | None = None) -> range:
     """Start frames 0, stride, 2·stride, ... of every whole window in ``frame_count`` frames."""
     options = options or FeatureOptions()

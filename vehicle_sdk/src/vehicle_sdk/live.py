@@ -16,7 +16,7 @@ from typing import Callable, Iterable, Iterator
 from rendezvous.v1 import common_pb2
 
 from vehicle_sdk.engine import Decided, MatchEngine, box_at
-from vehicle_sdk.features import window_features
+from vehicle_sdk.features import track_overlaps, window_features
 from vehicle_sdk.perception.pipeline import FrameResult, FrontEnd
 from vehicle_sdk.perception.types import Frame
 from vehicle_sdk.receiver import DeletionReason, VehicleReceiver
@@ -119,12 +119,13 @@ class LiveMatcher:
         end = start + options.window_frames - 1
         tracks = window_features(log, start, features)
         boxes = {t.track_id: box_at(log, t.track_id, end, self.box_scale_xy) for t in tracks}
+        overlaps = track_overlaps(log, start, options.window_frames)
         t0, t1 = int(log.frame_utc_ns[start]), int(log.frame_utc_ns[end])
         for ride_id in self.receiver.rides():
             for grant_id in self.receiver.grants(ride_id):
                 received = self.receiver.imu_window(ride_id, grant_id, t0, t1, self.engine.imu_samples)
                 decided = self.engine.decide(device_name(ride_id, grant_id), start, tracks,
-                                             received.window if received is not None else None, boxes)
+                                             received.window if received is not None else None, boxes, overlaps)
                 decision = LiveDecision(ride_id, grant_id, decided, (t0, t1), self.now_utc_ns(),
                                         self._publish(ride_id, grant_id, decided.result, t0, t1))
                 self.decisions.append(decision)

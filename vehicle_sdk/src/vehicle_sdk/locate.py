@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError
 from vehicle_sdk.engine import EngineOptions, MatchEngine, box_at
-from vehicle_sdk.features import PerceptionLog, read_feature_cache, window_features, window_starts
+from vehicle_sdk.features import PerceptionLog, read_feature_cache, track_overlaps, window_features, window_starts
 from vehicle_sdk.imu_window import ImuWindow, imu_window_of_series
 from vehicle_sdk.perception.features_command import add_front_end_arguments, build_front_end
 from vehicle_sdk.perception.recording import Recording, RecordingError
@@ -75,12 +75,13 @@ def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> lis
         tracks = window_features(log, start, feature_options)
         end = start + options.window_frames - 1
         boxes = {t.track_id: box_at(log, t.track_id, end, scale) for t in tracks}
+        overlaps = track_overlaps(log, start, options.window_frames)
         t0, t1 = int(log.frame_utc_ns[start]), int(log.frame_utc_ns[end])
         for device, phone in series.items():
             imu: ImuWindow | None = None
             if phone is not None and len(phone) and phone.start_utc_ns <= t0 and phone.end_utc_ns >= t1:
                 imu = imu_window_of_series(phone, t0, t1, samples)
-            results.append(engine.decide(device, start, tracks, imu, boxes).result)
+            results.append(engine.decide(device, start, tracks, imu, boxes, overlaps).result)
     return results
 
 

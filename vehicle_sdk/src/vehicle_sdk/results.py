@@ -29,6 +29,9 @@ class WindowResult:
         box_px: ``(x, y, w, h)`` of that track at ``window_end_frame``, pixels, or ``None``.
         confidence: probability that ``track_id`` carries the phone, [0, 1].
         distances: embedding distance of every candidate track in the window.
+        overlaps: largest box overlap (IoU) of every candidate with another track in the window, the
+            reason a near track may be left ``uncertain`` (an addition to DESIGN.md's keys, written as
+            ``overlap_iou``; optional when read, lines without it read as no overlaps).
     """
 
     device: str
@@ -39,6 +42,7 @@ class WindowResult:
     box_px: tuple[float, float, float, float] | None
     confidence: float
     distances: Mapping[int, float] = field(default_factory=dict)
+    overlaps: Mapping[int, float] = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """The line's JSON object, keys as DESIGN.md names them."""
@@ -51,6 +55,7 @@ class WindowResult:
             "box": list(self.box_px) if self.box_px is not None else None,
             "confidence": self.confidence,
             "distances": {str(track): distance for track, distance in self.distances.items()},
+            "overlap_iou": {str(track): overlap for track, overlap in self.overlaps.items()},
         }
 
     @classmethod
@@ -67,6 +72,7 @@ class WindowResult:
                 box_px=None if box is None else tuple(float(v) for v in box),
                 confidence=float(document["confidence"]),
                 distances={int(track): float(d) for track, d in document["distances"].items()},
+                overlaps={int(track): float(v) for track, v in document.get("overlap_iou", {}).items()},
             )
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise ResultsFormatError(f"not a results line: {error!r}") from error

@@ -11,14 +11,20 @@ The fit has two steps, and keeps them apart on purpose:
    truth (the carrier, or "not in view" for the rider-absent copies), so that posteriors mean what
    they say;
 2. the match threshold: the lowest posterior at which MATCH decisions on the validation sequences
-   are right at least ``min_match_accuracy`` of the time and the rider-absent copies are decided
-   MATCH at most ``max_absent_false_match_rate`` of the time.
+   are right at least ``min_match_accuracy`` of the time and at most
+   ``max_absent_ride_false_match_rate`` of the rider-absent copies see any MATCH at all.
+
+The rider-absent target counts rides, not windows: the phone tells its rider "the vehicle has found
+you" at the first MATCH, so one false match spoils a ride whether or not the windows after it
+repeat it. Counting windows instead would favour a rule whose false matches are scattered over
+many rides (one window alone) over one whose rare mistakes persist within a ride (sequential
+evidence following a look-alike).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -41,10 +47,12 @@ class LabelledWindow:
     Attributes:
         distances: track id → embedding distance, for every candidate in view.
         carrier_track_id: the track that carries the phone, or ``None`` if it is not a candidate.
+        overlaps: track id → its largest box overlap (IoU) with another track in the window.
     """
 
     distances: Mapping[int, float]
     carrier_track_id: int | None
+    overlaps: Mapping[int, float] = field(default_factory=dict)
 
 
 Sequences = Sequence[Sequence[LabelledWindow]]
@@ -54,7 +62,7 @@ def absent_sequences(sequences: Sequences) -> list[list[LabelledWindow]]:
     """Each sequence as the camera would show it without the rider: the carrier left out of every window."""
     out = []
     for sequence in sequences:
-        windows = [LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None)
+        windows = [LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None, w.overlaps)
                    for w in sequence if w.carrier_track_id is not None]
         out.append([w for w in windows if w.distances])
     return out
@@ -69,20 +77,28 @@ class Outcome:
     confidence: float
     absent_probability: float
     truth_probability: float
+    track_overlap_iou: float = 0.0
 
 
-def outcomes(sequences: Sequences, options: EvidenceOptions) -> list[Outcome]:
-    """Each sequence through a fresh :class:`SequentialEvidence`, window by window."""
+def sequence_outcomes(sequences: Sequences, options: EvidenceOptions) -> list[list[Outcome]]:
+    """Each sequence through a fresh :class:`SequentialEvidence`, window by window: one list per sequence."""
     out = []
     for sequence in sequences:
         evidence = SequentialEvidence(options)
+        scored = []
         for window in sequence:
-            verdict = evidence.update(window.distances)
+            verdict = evidence.update(window.distances, overlaps=window.overlaps)
             truth = (verdict.posteriors.get(window.carrier_track_id, 0.0) if window.carrier_track_id is not None
                      else verdict.absent_probability)
-            out.append(Outcome(window.carrier_track_id, verdict.track_id, verdict.confidence,
-                               verdict.absent_probability, truth))
+            scored.append(Outcome(window.carrier_track_id, verdict.track_id, verdict.confidence,
+                                  verdict.absent_probability, truth, window.overlaps.get(verdict.track_id, 0.0)))
+        out.append(scored)
     return out
+
+
+def outcomes(sequences: Sequences, options: EvidenceOptions) -> list[Outcome]:
+    """:func:`sequence_outcomes` of every sequence, in one list."""
+    return [o for scored in sequence_outcomes(sequences, options) for o in scored]
 
 
 def sequential_nll(sequences: Sequences, options: EvidenceOptions) -> float:
@@ -99,34 +115,53 @@ class DecisionRates:
         coverage: share of windows with the carrier among the candidates that were decided MATCH.
         match_accuracy: share of those MATCH decisions that named the carrier (None without any).
         absent_false_match_rate: share of windows without the carrier (the rider-absent copies) decided MATCH.
+        absent_ride_false_match_rate: share of rider-absent copies (rides) with at least one MATCH.
+        first_match_accuracy: share of the rides with a MATCH whose first MATCH named the carrier (None without any).
     """
 
     coverage: float
     match_accuracy: float | None
     absent_false_match_rate: float
+    absent_ride_false_match_rate: float
+    first_match_accuracy: float | None
 
 
 def decision_rates(sequences: Sequences, options: EvidenceOptions) -> DecisionRates:
     """Run each sequence and its rider-absent copy through :class:`SequentialEvidence` and count decisions."""
-    return _rates(outcomes(list(sequences) + absent_sequences(sequences), options), options)
+    return _rates(sequence_outcomes(sequences, options), sequence_outcomes(absent_sequences(sequences), options),
+                  options)
 
 
-def _rates(scored: Sequence[Outcome], options: EvidenceOptions) -> DecisionRates:
-    visible = matches = correct = absent = false = 0
-    for o in scored:
-        is_match = decision_for(options, o.track_id, o.confidence, o.absent_probability) is Decision.MATCH
-        if o.carrier_track_id is None:
-            absent += 1
-            false += is_match
-        else:
-            visible += 1
-            matches += is_match
-            correct += is_match and o.track_id == o.carrier_track_id
-    return DecisionRates(matches / max(visible, 1), correct / matches if matches else None, false / max(absent, 1))
+def _rates(present: Sequence[Sequence[Outcome]], absent: Sequence[Sequence[Outcome]],
+           options: EvidenceOptions) -> DecisionRates:
+    def is_match(o: Outcome) -> bool:
+        return decision_for(options, o.track_id, o.confidence, o.absent_probability,
+                            track_overlap_iou=o.track_overlap_iou) is Decision.MATCH
+
+    visible = matches = correct = first = first_correct = 0
+    for ride in present:
+        first_seen = False
+        for o in ride:
+            matched = is_match(o)
+            if matched and not first_seen:
+                first_seen = True
+                first += 1
+                first_correct += o.track_id == o.carrier_track_id
+            if o.carrier_track_id is not None:
+                visible += 1
+                matches += matched
+                correct += matched and o.track_id == o.carrier_track_id
+    absent_windows = sum(len(ride) for ride in absent)
+    false_windows = sum(is_match(o) for ride in absent for o in ride)
+    rides = [ride for ride in absent if ride]
+    false_rides = sum(any(is_match(o) for o in ride) for ride in rides)
+    return DecisionRates(matches / max(visible, 1), correct / matches if matches else None,
+                         false_windows / max(absent_windows, 1), false_rides / max(len(rides), 1),
+                         first_correct / first if first else None)
 
 
 def fit_evidence(sequences: Sequences, base: EvidenceOptions | None = None, *, min_match_accuracy: float = 0.95,
-                 max_absent_false_match_rate: float = 0.02, sweeps: int = 3,
+                 max_absent_ride_false_match_rate: float = 0.05, sweeps: int = 3,
                  forgetting_grid: Sequence[float] = FORGETTING_GRID) -> tuple[EvidenceOptions, float]:
     """Fit the evidence on validation sequences (per phone, its windows in time order).
 
@@ -167,19 +202,20 @@ def fit_evidence(sequences: Sequences, base: EvidenceOptions | None = None, *, m
         if not improved:
             break
     return fit_match_threshold(sequences, options, min_match_accuracy=min_match_accuracy,
-                               max_absent_false_match_rate=max_absent_false_match_rate), nll
+                               max_absent_ride_false_match_rate=max_absent_ride_false_match_rate), nll
 
 
 def fit_match_threshold(sequences: Sequences, options: EvidenceOptions, *, min_match_accuracy: float = 0.95,
-                        max_absent_false_match_rate: float = 0.02) -> EvidenceOptions:
+                        max_absent_ride_false_match_rate: float = 0.05) -> EvidenceOptions:
     """``options`` with the lowest :data:`MATCH_THRESHOLDS` value whose MATCH decisions on ``sequences`` are right
-    at least ``min_match_accuracy`` of the time while their rider-absent copies are decided MATCH at most
-    ``max_absent_false_match_rate`` of the time (the highest threshold when none is)."""
-    scored = outcomes(list(sequences) + absent_sequences(sequences), options)
+    at least ``min_match_accuracy`` of the time while at most ``max_absent_ride_false_match_rate`` of their
+    rider-absent copies see any MATCH (the highest threshold when none is)."""
+    present = sequence_outcomes(sequences, options)
+    absent = sequence_outcomes(absent_sequences(sequences), options)
     for threshold in MATCH_THRESHOLDS:
-        rates = _rates(scored, replace(options, match_probability=float(threshold)))
+        rates = _rates(present, absent, replace(options, match_probability=float(threshold)))
         if (rates.match_accuracy is not None and rates.match_accuracy >= min_match_accuracy
-                and rates.absent_false_match_rate <= max_absent_false_match_rate):
+                and rates.absent_ride_false_match_rate <= max_absent_ride_false_match_rate):
             return replace(options, match_probability=float(threshold))
     return replace(options, match_probability=float(MATCH_THRESHOLDS[-1]))
 

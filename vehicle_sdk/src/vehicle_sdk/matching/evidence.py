@@ -22,6 +22,10 @@ With ``q_j`` the softmax of ``R`` over the tracks in view ("if the rider is here
 out the odds that the rider is in view; it never adds to them. Tracks out of view keep their
 decaying evidence and are not candidates until they return.
 
+A track whose box overlapped another track's during the window (intersection over union above
+``crossing_iou``) is never named MATCH in that window: where two people cross, a tracker can swap
+their identities, and the window's features mix both people's motion. Its evidence still counts.
+
 ``τ_m``, ``τ_g``, ``δ``, ``λ`` and the match threshold are fitted on validation windows
 (:mod:`vehicle_sdk.matching.calibration`) and stored beside the model card.
 """
@@ -47,6 +51,8 @@ class EvidenceOptions:
         forgetting: λ in (0, 1), the weight of the previous evidence at each new window.
         match_probability: posterior of the best track at or above which the decision is MATCH.
         not_visible_probability: posterior of "absent" at or above which it is NOT_VISIBLE.
+        crossing_iou: a track whose box overlapped another's by more than this intersection over
+            union during the window is not named MATCH in it (1.0 turns the rule off).
     """
 
     margin_temperature: float = 0.3
@@ -55,6 +61,7 @@ class EvidenceOptions:
     forgetting: float = 0.8
     match_probability: float = 0.8
     not_visible_probability: float = 0.6
+    crossing_iou: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("margin_temperature", "gate_temperature"):
@@ -67,6 +74,8 @@ class EvidenceOptions:
         for name in ("match_probability", "not_visible_probability"):
             if not 0 < getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be in (0, 1]")
+        if not 0 <= self.crossing_iou <= 1:
+            raise ValueError("crossing_iou must be in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -89,13 +98,16 @@ class WindowVerdict:
 
 
 def decision_for(options: EvidenceOptions, track_id: int | None, confidence: float, absent_probability: float, *,
-                 sufficient_motion: bool = True) -> Decision:
-    """The decision rule over a window's posteriors: the one place thresholds are applied."""
+                 sufficient_motion: bool = True, track_overlap_iou: float = 0.0) -> Decision:
+    """The decision rule over a window's posteriors: the one place thresholds are applied.
+
+    ``track_overlap_iou`` is the named track's largest overlap with another track in the window.
+    """
     if not sufficient_motion:
         return Decision.INSUFFICIENT_MOTION
     if track_id is None or absent_probability >= options.not_visible_probability:
         return Decision.NOT_VISIBLE
-    if confidence >= options.match_probability:
+    if confidence >= options.match_probability and track_overlap_iou <= options.crossing_iou:
         return Decision.MATCH
     return Decision.UNCERTAIN
 
@@ -122,7 +134,8 @@ class SequentialEvidence:
         self._which.clear()
         self._smoothed_distance.clear()
 
-    def update(self, distances: Mapping[int, float], *, sufficient_motion: bool = True) -> WindowVerdict:
+    def update(self, distances: Mapping[int, float], *, sufficient_motion: bool = True,
+               overlaps: Mapping[int, float] | None = None) -> WindowVerdict:
         """Add one window and decide.
 
         Args:
@@ -130,6 +143,8 @@ class SequentialEvidence:
                 non-finite distances are ignored as if that track were not a candidate.
             sufficient_motion: False when the phone's window has too little motion (acceleration
                 magnitude std < 0.02 m/s²); such a window adds no evidence and is never a match.
+            overlaps: track id → largest intersection over union of its box with another track's in
+                this window (:func:`vehicle_sdk.features.track_overlaps`); missing tracks count as 0.
         """
         candidates = {int(track): float(d) for track, d in distances.items() if math.isfinite(d)}
         if sufficient_motion:
@@ -137,7 +152,9 @@ class SequentialEvidence:
         posteriors, absent = self._posteriors(candidates)
         best = max(posteriors, key=posteriors.__getitem__) if posteriors else None
         confidence = posteriors[best] if best is not None else 0.0
-        decision = decision_for(self.options, best, confidence, absent, sufficient_motion=sufficient_motion)
+        overlap = (overlaps or {}).get(best, 0.0) if best is not None else 0.0
+        decision = decision_for(self.options, best, confidence, absent, sufficient_motion=sufficient_motion,
+                                track_overlap_iou=overlap)
         return WindowVerdict(decision, best, confidence, absent, posteriors)
 
     def _accumulate(self, candidates: Mapping[int, float]) -> None:
