@@ -144,6 +144,19 @@ def test_replay_decides_stored_distances_again_and_can_hide_the_rider():
     assert hidden[-1].decision is Decision.NOT_VISIBLE
 
 
+def test_replay_with_the_engines_own_evidence_gives_back_its_lines():
+    """Including a window with IMU but nobody in view, which ages the evidence, and one without IMU, which does not."""
+    encoders = TableEncoders()
+    encoders.table = {1: 0.9, 2: 0.5}
+    engine = MatchEngine(encoders, OPTIONS)
+    people = [_track(1), _track(2)]
+    plan = [people, people, [], people, None, people, people]
+    stored = [engine.decide("rider", 20 * w, tracks or [], _imu() if tracks is not None else None).result
+              for w, tracks in enumerate(plan)]
+    assert [(r.decision, r.track_id, r.confidence) for r in replay(stored, OPTIONS.evidence)] == \
+        [(r.decision, r.track_id, r.confidence) for r in stored]
+
+
 def test_a_crossing_track_is_not_matched_and_replay_keeps_the_reason():
     encoders = TableEncoders()
     encoders.table = {1: 0.9, 2: 0.5, 3: 1.2}

@@ -67,3 +67,19 @@ def test_an_unreadable_phone_file_costs_only_its_own_windows(scene, tiny_models,
     broken = [r for r in results if r.device == "broken"]
     assert broken and all(r.decision.value == "uncertain" and not r.distances for r in broken)
     assert any(r.distances for r in results if r.device != "broken")
+
+
+def test_an_engine_reused_across_recordings_starts_each_from_no_evidence(scene, tiny_models):
+    from vehicle_sdk.encoders import Encoders
+    from vehicle_sdk.engine import EngineOptions, MatchEngine
+    from vehicle_sdk.features import read_feature_cache
+    from vehicle_sdk.locate import locate
+    from vehicle_sdk.perception.recording import Recording
+
+    recording = Recording.open(scene)
+    encoders = Encoders.load(tiny_models)
+    engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
+    assert main(["features", str(scene), "--quiet"]) == 0
+    log = read_feature_cache(scene / "features.npz").log
+    first = locate(recording, log, engine)
+    assert locate(recording, log, engine) == first

@@ -211,15 +211,17 @@ def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
     Each device's windows are replayed in time order with fresh evidence, as the engine would have
     decided them; ``insufficient_motion`` windows stay so. ``drop_tracks`` (device → track ids) removes
     those candidates from every window first: the camera's view without that person (rider absent).
-    Windows without distances stay as they were (no IMU). A line keeps its stored box only when it
-    names the same track as before (results hold one box per window).
+    Windows the engine decided without looking (``uncertain`` with no distances: no IMU, or no encoders)
+    stay as they were and add nothing; a window with IMU but no candidate still ages the evidence, as in
+    the engine. A line keeps its stored box only when it names the same track as before (results hold
+    one box per window).
     """
     states: dict[str, SequentialEvidence] = {}
     out = []
     for result in sorted(results, key=lambda r: (r.window_start_frame, r.device)):
         dropped = set((drop_tracks or {}).get(result.device, ()))
         distances = {t: d for t, d in result.distances.items() if t not in dropped}
-        if not result.distances:
+        if not result.distances and result.decision is Decision.UNCERTAIN:
             out.append(result)
             continue
         state = states.setdefault(result.device, SequentialEvidence(evidence))

@@ -56,7 +56,11 @@ def perceive(recording: Recording, args: argparse.Namespace) -> PerceptionLog:
 
 
 def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> list[WindowResult]:
-    """Every window's decision for every ``imu/<device>.csv`` of ``recording``, window by window in time order."""
+    """Every window's decision for every ``imu/<device>.csv`` of ``recording``, window by window in time order.
+
+    Each device starts from no evidence: an engine reused across recordings carries nothing from one
+    recording's ``phone0`` into another's.
+    """
     options = engine.options
     feature_options = options.feature_options()
     width, height = log.size_px
@@ -69,6 +73,8 @@ def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> lis
             # The device still gets its lines (every window is "uncertain"): its file says nothing usable.
             print(f"locate: {path.name} unreadable ({error}); its windows are uncertain", file=sys.stderr)
             series[path.stem] = None
+    for device in series:
+        engine.forget(device)
     results: list[WindowResult] = []
     samples = engine.imu_samples
     for start in window_starts(log.frame_count, feature_options):
