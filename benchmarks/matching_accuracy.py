@@ -53,15 +53,21 @@ from vehicle_sdk.matching.calibration import (
     sequence_outcomes,
 )
 from vehicle_sdk.perception.recording import Recording
+from vehicle_sdk.results import read_results
 
 
 def scenes(dataset: Path, split: str) -> list[Path]:
     return sorted(p for p in dataset.glob(f"*{split}_*") if (p / "features.npz").is_file())
 
 
-def distances_of(folders: list[Path], engine: MatchEngine) -> dict[Path, list]:
+def distances_of(folders: list[Path], engine: MatchEngine, stored: str | None = None) -> dict[Path, list]:
+    """Each folder's results lines: ``locate`` run now with ``engine``, or (``stored``) the folder's file of that name
+    decided again with the engine's evidence (``replay``: the same distances, so the same lines)."""
     out = {}
     for folder in folders:
+        if stored is not None:
+            out[folder] = replay(read_results(folder / stored), engine.options.evidence)
+            continue
         recording = Recording.open(folder)
         out[folder] = locate(recording, read_feature_cache(folder / "features.npz").log, engine)
     return out
@@ -93,23 +99,50 @@ def pick_accuracy(tested: dict[Path, list], evidence: EvidenceOptions) -> tuple[
     return (hits / total if total else float("nan")), total
 
 
-def one_window_decisions(tested: dict[Path, list], options: EvidenceOptions) -> dict[str, object]:
+def first_match_seconds(tested: dict[Path, list]) -> dict[tuple[Path, str], float | None]:
+    """Per (scene, phone): seconds from the carrier's first sighting to the first correct ``match`` (None: never)."""
+    return {(folder, device): seconds for folder, results in tested.items()
+            for device, seconds in seconds_to_first_match(results, Truth.read(folder),
+                                                          Recording.open(folder).scene.fps).items()}
+
+
+def one_window_decisions(tested: dict[Path, list], options: EvidenceOptions) -> tuple[dict[str, object], dict[Path, list]]:
     """Decisions of the test windows replayed with ``options`` (one window alone): coverage, accuracy, rider-absent
-    false matches, phones with a correct match and the median seconds to it."""
-    total, absent, first = Score(), Score(), []
+    false matches, phones with a correct match and the median seconds to it; and the replayed lines."""
+    total, absent, again = Score(), Score(), {}
     for folder, results in tested.items():
         truth = Truth.read(folder)
-        again = replay(results, options)
-        add_scores(total, score_folder(again, truth))
-        first += [s for s in seconds_to_first_match(again, truth, Recording.open(folder).scene.fps).values()
-                  if s is not None]
+        again[folder] = replay(results, options)
+        add_scores(total, score_folder(again[folder], truth))
         dropped = {device: [t for t, _, _ in spans] for device, spans in truth.spans.items()}
         add_scores(absent, score_folder(replay(results, options, dropped), truth))
+    first = [s for s in first_match_seconds(again).values() if s is not None]
     return {"match_probability": options.match_probability, "coverage": total.as_dict()["coverage"],
             "match_accuracy": total.as_dict()["match_accuracy"],
             "rider_absent_false_match_rate": absent.false_match_rate_when_absent(),
             "phones_with_a_correct_match": len(first),
-            "median_seconds_to_first_correct_match": statistics.median(first) if first else None}
+            "median_seconds_to_first_correct_match": statistics.median(first) if first else None}, again
+
+
+def sooner(sequential: dict[tuple[Path, str], float | None], alone: dict[tuple[Path, str], float | None],
+           within_s: tuple[float, ...] = (5.0, 10.0, 15.0, 20.0)) -> dict[str, object]:
+    """Phone by phone, which rule's first correct match came first; and how many phones each had matched by each
+    time after the rider came into view. A phone one rule never matched counts as later for that rule."""
+    never = float("inf")
+    pairs = [(sequential[key] if sequential[key] is not None else never,
+              alone.get(key) if alone.get(key) is not None else never) for key in sequential]
+    both = [(a, b) for a, b in pairs if a < never and b < never]
+    return {
+        "phones": len(pairs),
+        "sequential_first": sum(a < b for a, b in pairs),
+        "same_window": sum(a == b < never for a, b in pairs),
+        "one_window_first": sum(b < a for a, b in pairs),
+        "matched_by_both": len(both),
+        "median_seconds_when_both_matched": ([statistics.median(a for a, _ in both), statistics.median(b for _, b in both)]
+                                             if both else None),
+        "phones_matched_within_seconds": {f"{t:g}": [sum(a <= t for a, _ in pairs), sum(b <= t for _, b in pairs)]
+                                          for t in within_s},
+    }
 
 
 def engine_cost_ms(encoders: Encoders, folder: Path, repeats: int = 3) -> float:
@@ -139,6 +172,9 @@ def main() -> None:
     parser.add_argument("--models", type=Path, default=Path("models"))
     parser.add_argument("--json", type=Path, help="also write the numbers here")
     parser.add_argument("--png", type=Path, help="write the reliability plot of the test confidences here")
+    parser.add_argument("--results", default=None, metavar="NAME",
+                        help="decide each scene's stored results file NAME (written by `vehicle_sdk locate` with the "
+                             "same --models) instead of running locate again: the same distances, minutes sooner")
     parser.add_argument("--curves", type=Path,
                         help="write coverage against match accuracy and rider-absent false matches, sequential and one "
                              "window alone, over every threshold, here (PNG)")
@@ -148,12 +184,13 @@ def main() -> None:
     validation, test = scenes(args.dataset, "val"), scenes(args.dataset, "test")
     print(f"models: {encoders.describe()}")
     print(f"scenes with features: validation {len(validation)}, test {len(test)} (SIMULATED)")
-    validation_sequences = sequences_of(distances_of(validation, engine))
+    validation_sequences = sequences_of(distances_of(validation, engine, args.results))
     evidence, nll = fit_evidence(validation_sequences)
     print(f"calibration on validation: {evidence} sequential nll={nll:.3f} nats/window")
     one_window, one_window_nll = fit_evidence(validation_sequences, forgetting_grid=(ONE_WINDOW_FORGETTING,))
     print(f"one window alone, fitted the same way: {one_window} sequential nll={one_window_nll:.3f} nats/window")
-    tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)))
+    tested = distances_of(test, MatchEngine(encoders, replace(engine.options, evidence=evidence, calibrated=True)),
+                          args.results)
     total, absent_total = Score(), Score()
     confidences, correct, first, absent_confidences = [], [], [], []
     for folder, results in tested.items():
@@ -173,6 +210,7 @@ def main() -> None:
         absent_confidences += [r.confidence for r in hidden if r.device in truth.spans and r.distances
                                and r.decision is not Decision.INSUFFICIENT_MOTION]
     devices = sum(len({r.device for r in results if r.device in Truth.read(f).spans}) for f, results in tested.items())
+    alone_summary, alone_results = one_window_decisions(tested, one_window)
     summary = {
         "test": total.as_dict(),
         "expected_calibration_error_rider_present": (expected_calibration_error(reliability(confidences, correct))
@@ -187,7 +225,9 @@ def main() -> None:
         "rider_absent_windows": absent_total.carrier_absent_windows,
         "engine_ms_per_window_int8": engine_cost_ms(encoders, test[0]) if test else None,
         "engine_ms_per_window_fp32": engine_cost_ms(Encoders.load(args.models, "fp32"), test[0]) if test else None,
-        "one_window_alone": one_window_decisions(tested, one_window),
+        "one_window_alone": alone_summary,
+        "first_correct_match_sequential_against_one_window": sooner(first_match_seconds(tested),
+                                                                   first_match_seconds(alone_results)),
         "pick_accuracy_sequential": pick_accuracy(tested, evidence),
         "pick_accuracy_single_window": pick_accuracy(tested, one_window),
         "pick_accuracy_sequential_lambda_0.8": pick_accuracy(tested, replace(evidence, forgetting=0.8)),

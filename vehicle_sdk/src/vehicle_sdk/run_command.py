@@ -107,7 +107,9 @@ def _clock_shift_ns(receiver: VehicleReceiver, recording: Recording, device: str
     return None
 
 
-def _decision_line(decision: LiveDecision, frame_rate: float) -> str:
+def _decision_line(decision: LiveDecision, frame_rate: float, crossing_iou: float) -> str:
+    """The decision as one JSON line; ``crossing`` says the named track overlapped another (why a sure pick can be
+    ``uncertain``)."""
     result = decision.decided.result
     line = {
         "event": "decision",
@@ -118,6 +120,7 @@ def _decision_line(decision: LiveDecision, frame_rate: float) -> str:
         "track_id": result.track_id,
         "confidence": round(result.confidence, 3),
         "distances": {str(t): round(d, 3) for t, d in sorted(result.distances.items())},
+        "crossing": result.track_id is not None and result.overlaps.get(result.track_id, 0.0) > crossing_iou,
         "latency_ms": round(decision.latency_s * 1e3, 1),
         "published": decision.published,
     }
@@ -179,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
 
         def on_decision(decision: LiveDecision) -> None:
             latest[decision.decided.result.device] = decision.decided.result
-            print(_decision_line(decision, fps), flush=True)
+            print(_decision_line(decision, fps, engine.options.evidence.crossing_iou), flush=True)
 
         matcher = LiveMatcher(receiver, front_end, engine, settle_ms=args.settle_ms, on_decision=on_decision)
         if recording is not None:
