@@ -2,7 +2,7 @@ import numpy as np
 
 from training.augment import AugmentConfig
 from training.normalisation import Normalisation
-from training.triplets import trainable_samples
+from training.triplets import TripletSampler, trainable_samples
 from training.window_batches import WindowBatchSampler
 
 
@@ -12,7 +12,7 @@ def _unit_normalisation() -> Normalisation:
 
 def test_an_epoch_has_every_trainable_sample_once_and_the_promised_step_count(synthetic_windows, tiny):
     windows = synthetic_windows(count=12)
-    sampler = WindowBatchSampler(windows, Normalisation.fit(windows), AugmentConfig(), tiny, seed=0)
+    sampler = WindowBatchSampler(TripletSampler(windows, Normalisation.fit(windows), AugmentConfig(), tiny, seed=0))
     batches = list(sampler.epoch(batch_size=5))
     assert len(batches) == sampler.steps(batch_size=5)
     assert sum(b.imu.shape[0] for b in batches) == len(trainable_samples(windows)) == len(sampler)
@@ -23,7 +23,7 @@ def test_an_epoch_has_every_trainable_sample_once_and_the_promised_step_count(sy
 
 def test_each_target_is_paired_with_every_other_person_of_its_window(synthetic_windows, tiny):
     windows = synthetic_windows(count=6)
-    sampler = WindowBatchSampler(windows, _unit_normalisation(), AugmentConfig.off(), tiny, seed=1)
+    sampler = WindowBatchSampler(TripletSampler(windows, _unit_normalisation(), AugmentConfig.off(), tiny, seed=1))
     trainable = trainable_samples(windows)
     for index, window_id in enumerate(sampler.window_ids):
         targets = trainable[windows.sample_window[trainable] == window_id]

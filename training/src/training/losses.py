@@ -35,17 +35,8 @@ def triplet_with_positive_l2(
         margin_kappa: the margin κ (embedding distance units, see :func:`embedding_distance`).
         positive_weight: weight w of the positive-pair L2 term.
     """
-    d_pos = embedding_distance(imu, positive)
-    d_neg = embedding_distance(imu, negative)
-    hinge = torch.relu(d_pos - d_neg + margin_kappa)
-    triplet = hinge.mean()
-    positive_term = d_pos.mean()
-    return LossTerms(
-        total=triplet + positive_weight * positive_term,
-        triplet=triplet,
-        positive=positive_term,
-        active_fraction=(hinge > 0).float().mean(),
-    )
+    return _hinge_with_positive(embedding_distance(imu, positive), embedding_distance(imu, negative), margin_kappa,
+                                positive_weight)
 
 
 def window_triplet_with_positive_l2(
@@ -85,7 +76,13 @@ def window_triplet_with_positive_l2(
     sums = torch.zeros(samples, dtype=d_neg.dtype).index_add(0, pair_sample, weights)
     counts = torch.zeros(samples, dtype=d_neg.dtype).index_add(0, pair_sample, torch.ones_like(weights))
     softmin = nearest - softmin_temperature * torch.log(sums / counts)
-    hinge = torch.relu(d_pos - softmin + margin_kappa)
+    return _hinge_with_positive(d_pos, softmin, margin_kappa, positive_weight)
+
+
+def _hinge_with_positive(d_pos: torch.Tensor, d_neg: torch.Tensor, margin_kappa: float,
+                         positive_weight: float) -> LossTerms:
+    """mean(max(d_pos − d_neg + κ, 0)) + w · mean(d_pos), over per-sample distances [B]."""
+    hinge = torch.relu(d_pos - d_neg + margin_kappa)
     triplet = hinge.mean()
     positive_term = d_pos.mean()
     return LossTerms(

@@ -210,7 +210,7 @@ def _sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentC
     if config.negatives == "window":
         if config.hard_negatives:
             raise ValueError("hard negatives are for one negative per sample; window negatives already see them all")
-        return WindowBatchSampler(windows, normalisation, augment, window, config.seed)
+        return WindowBatchSampler(TripletSampler(windows, normalisation, augment, window, config.seed))
     if config.negatives != "one":
         raise ValueError(f"negatives must be 'one' or 'window', not {config.negatives!r}")
     return TripletSampler(windows, normalisation, augment, window, config.seed, hard_fraction=config.hard_negative_fraction)

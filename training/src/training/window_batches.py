@@ -16,11 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from training.augment import AugmentConfig
-from training.config import WindowConfig
-from training.normalisation import Normalisation
 from training.triplets import TripletSampler, stack_inputs
-from training.windows import WindowSet
 
 
 @dataclass(frozen=True)
@@ -41,32 +37,22 @@ class WindowBatch:
 
 
 class WindowBatchSampler:
-    """Draws shuffled, augmented batches of whole windows from a :class:`WindowSet`.
+    """Draws shuffled, augmented batches of whole windows through a :class:`TripletSampler`.
 
-    Only trainable samples (enough motion, two or more candidates) are targets; the windows are
-    those holding at least one. Augmentation is :class:`TripletSampler`'s, per target IMU and per
-    person.
+    Only that sampler's trainable samples (enough motion, two or more candidates) are targets; the
+    windows are those holding at least one. Each target's IMU and each person's superpixel are drawn
+    (and augmented) by ``draw``, from its generator.
 
     Args:
-        windows: the training windows.
-        normalisation: input divisors.
-        augment: perturbation strengths (``AugmentConfig.off()`` for none).
-        window_config: the settings the windows were cut with.
-        seed: seed of the sampler's generator.
+        draw: the one-negative sampler over the training windows, for its samples and draws.
     """
 
-    def __init__(
-        self,
-        windows: WindowSet,
-        normalisation: Normalisation,
-        augment: AugmentConfig,
-        window_config: WindowConfig,
-        seed: int,
-    ) -> None:
+    def __init__(self, draw: TripletSampler) -> None:
+        windows = draw.windows
         self.windows = windows
-        self._draw = TripletSampler(windows, normalisation, augment, window_config, seed)
-        self.rng = self._draw.rng
-        samples = self._draw.samples
+        self._draw = draw
+        self.rng = draw.rng
+        samples = draw.samples
         self.window_ids = np.unique(windows.sample_window[samples])
         order = np.argsort(windows.sample_window[samples], kind="stable")
         by_window = samples[order]
