@@ -131,3 +131,8 @@ def test_posteriors_are_a_probability_distribution(windows) -> None:
         assert total == pytest.approx(1.0)
         assert 0.0 <= verdict.confidence <= 1.0
         assert set(verdict.posteriors) == set(window)
+
+
+def test_the_crossing_rule_keeps_only_overlaps_above_its_iou() -> None:
+    assert not OPTIONS.crossed(OPTIONS.crossing_iou) and OPTIONS.crossed(OPTIONS.crossing_iou + 1e-6)
+    assert not EvidenceOptions(crossing_iou=1.0).crossed(1.0)

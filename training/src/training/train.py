@@ -158,8 +158,7 @@ def train(
     sampler = _sampler(train_windows, normalisation, augment, window, config)
     if len(sampler) == 0:
         raise ValueError("no training sample has enough motion and two or more candidates")
-    steps_per_epoch = (sampler.steps(config.batch_size) if isinstance(sampler, WindowBatchSampler)
-                       else -(-len(sampler) // config.batch_size))
+    steps_per_epoch = sampler.steps(config.batch_size)
     scheduler = torch.optim.lr_scheduler.OneCycleLR(
         optimiser, max_lr=config.learning_rate, total_steps=config.epochs * steps_per_epoch
     )

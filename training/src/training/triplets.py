@@ -77,6 +77,10 @@ class TripletSampler:
     def __len__(self) -> int:
         return len(self.samples)
 
+    def steps(self, batch_size: int) -> int:
+        """Batches per epoch for this ``batch_size``."""
+        return -(-len(self.samples) // batch_size)
+
     def epoch(self, batch_size: int) -> Iterator[TripletBatch]:
         """One pass over every trainable sample in a fresh random order."""
         order = self.rng.permutation(self.samples)

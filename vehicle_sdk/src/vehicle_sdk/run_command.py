@@ -31,6 +31,7 @@ from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError
 from vehicle_sdk.engine import MatchEngine
 from vehicle_sdk.live import LiveDecision, LiveMatcher, device_name, paced
 from vehicle_sdk.locate import add_model_arguments
+from vehicle_sdk.matching import EvidenceOptions
 from vehicle_sdk.perception.features_command import add_front_end_arguments, build_front_end
 from vehicle_sdk.perception.recording import Recording, RecordingError
 from vehicle_sdk.perception.sources import CameraSource, FrameSourceError, VideoFileSource
@@ -107,7 +108,7 @@ def _clock_shift_ns(receiver: VehicleReceiver, recording: Recording, device: str
     return None
 
 
-def _decision_line(decision: LiveDecision, frame_rate: float, crossing_iou: float) -> str:
+def _decision_line(decision: LiveDecision, frame_rate: float, evidence: EvidenceOptions) -> str:
     """The decision as one JSON line; ``crossing`` says the named track overlapped another (why a sure pick can be
     ``uncertain``)."""
     result = decision.decided.result
@@ -120,7 +121,7 @@ def _decision_line(decision: LiveDecision, frame_rate: float, crossing_iou: floa
         "track_id": result.track_id,
         "confidence": round(result.confidence, 3),
         "distances": {str(t): round(d, 3) for t, d in sorted(result.distances.items())},
-        "crossing": result.track_id is not None and result.overlaps.get(result.track_id, 0.0) > crossing_iou,
+        "crossing": result.track_id is not None and evidence.crossed(result.overlaps.get(result.track_id, 0.0)),
         "latency_ms": round(decision.latency_s * 1e3, 1),
         "published": decision.published,
     }
@@ -182,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
 
         def on_decision(decision: LiveDecision) -> None:
             latest[decision.decided.result.device] = decision.decided.result
-            print(_decision_line(decision, fps, engine.options.evidence.crossing_iou), flush=True)
+            print(_decision_line(decision, fps, engine.options.evidence), flush=True)
 
         matcher = LiveMatcher(receiver, front_end, engine, settle_ms=args.settle_ms, on_decision=on_decision)
         if recording is not None:

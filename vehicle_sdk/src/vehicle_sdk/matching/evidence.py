@@ -77,6 +77,10 @@ class EvidenceOptions:
         if not 0 <= self.crossing_iou <= 1:
             raise ValueError("crossing_iou must be in [0, 1]")
 
+    def crossed(self, track_overlap_iou: float) -> bool:
+        """Whether a track with this largest box overlap in the window is kept from MATCH (the crossing rule)."""
+        return track_overlap_iou > self.crossing_iou
+
 
 @dataclass(frozen=True)
 class WindowVerdict:
@@ -107,7 +111,7 @@ def decision_for(options: EvidenceOptions, track_id: int | None, confidence: flo
         return Decision.INSUFFICIENT_MOTION
     if track_id is None or absent_probability >= options.not_visible_probability:
         return Decision.NOT_VISIBLE
-    if confidence >= options.match_probability and track_overlap_iou <= options.crossing_iou:
+    if confidence >= options.match_probability and not options.crossed(track_overlap_iou):
         return Decision.MATCH
     return Decision.UNCERTAIN
 
