@@ -69,6 +69,7 @@ def test_card_has_what_the_runtime_needs(exported):
     assert card["encoder"]["alpha"] == 0.5 and card["encoder"]["beta"] == 0.2
     assert card["matching"]["margin_kappa"] == checkpoint.train.margin_kappa
     assert len(card["normalisation"]["imu"]) == 6
+    assert card["normalisation"]["rule"] == checkpoint.normalisation.rule == runtime.NORMALISATION_RULE
     for name in (IMU_FP32, IMU_INT8, VISUAL_FP32, VISUAL_INT8):
         assert (folder / name).exists() and name in card["files"]["sha256"]
     assert (folder / IMU_INT8).stat().st_size < (folder / IMU_FP32).stat().st_size

@@ -7,6 +7,7 @@ from onnx import numpy_helper
 
 from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError, embedding_distance, read_card
 from vehicle_sdk.features import TrackWindow
+from vehicle_sdk.normalisation import PIXEL_RULE
 
 
 def _weight(path):
@@ -30,12 +31,25 @@ def test_imu_is_normalised_by_the_card_and_embedded(tiny_models):
         encoders.embed_imu(np.zeros((300, 6)))
 
 
-def test_track_embedding_is_the_mean_over_its_superpixels(tiny_models):
+def test_track_embedding_is_the_mean_over_its_superpixels_in_box_heights(tiny_models):
     encoders = Encoders.load(tiny_models)
     rng = np.random.default_rng(2)
     track = _track(7, 3, rng)
     weight = _weight(tiny_models / "visual_encoder.int8.onnx")
-    rows = [np.hstack([track.v[i] / [1.0, 0.5], track.k / 10.0, track.b / [100.0, 40.0]]) @ weight for i in range(3)]
+    height = track.b[:, :1]
+    rows = [np.hstack([track.v[i] / height / [1.0, 0.5], track.k / height / 10.0, track.b / [100.0, 40.0]]) @ weight
+            for i in range(3)]
+    np.testing.assert_allclose(encoders.embed_tracks([track])[0], np.mean(rows, axis=0), rtol=1e-4, atol=1e-4)
+
+
+def test_a_card_in_pixels_is_still_applied_in_pixels(tiny_models):
+    card = json.loads((tiny_models / "model_card.json").read_text())
+    card["normalisation"]["rule"] = PIXEL_RULE
+    (tiny_models / "model_card.json").write_text(json.dumps(card))
+    encoders = Encoders.load(tiny_models)
+    track = _track(7, 2, np.random.default_rng(2))
+    weight = _weight(tiny_models / "visual_encoder.int8.onnx")
+    rows = [np.hstack([track.v[i] / [1.0, 0.5], track.k / 10.0, track.b / [100.0, 40.0]]) @ weight for i in range(2)]
     np.testing.assert_allclose(encoders.embed_tracks([track])[0], np.mean(rows, axis=0), rtol=1e-4, atol=1e-4)
 
 
@@ -87,6 +101,7 @@ def test_a_file_from_another_export_is_refused(tiny_models):
         lambda c: c["matching"].update(distance="cosine"),
         lambda c: c["normalisation"].update(imu=[1.0, 0.0, 1.0, 1.0, 1.0, 1.0]),
         lambda c: c["normalisation"].update(flow_px=[1.0]),
+        lambda c: c["normalisation"].update(rule="input * 2"),
         lambda c: c.update(default_precision="fp16"),
     ],
 )

@@ -93,6 +93,9 @@ class TrainConfig:
             (:func:`training.losses.window_triplet_with_positive_l2`).
         softmin_temperature: with ``negatives="window"``, the soft minimum's temperature τ, in
             embedding distance units.
+        normalisation: ``"body-height"``, flow and shoulder offsets divided by the box height of their
+            frame before the divisors, or ``"pixels"`` (the first models); see
+            :mod:`vehicle_sdk.normalisation`.
     """
 
     margin_kappa: float = 1.0
@@ -107,3 +110,4 @@ class TrainConfig:
     hard_negative_fraction: float = 1.0
     negatives: str = "one"
     softmin_temperature: float = 0.5
+    normalisation: str = "body-height"

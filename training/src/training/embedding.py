@@ -64,9 +64,8 @@ def embed_imu(encoders: Encoders, windows: WindowSet, normalisation: Normalisati
     """Every sample's IMU window, taken ``shift_samples`` later than the frames (within the stored margin): [Q, T, H]."""
     if abs(shift_samples) > windows.margin_samples:
         raise ValueError(f"shift {shift_samples} exceeds the stored margin of {windows.margin_samples} samples")
-    imu_scale = np.asarray(normalisation.imu, np.float32)
     first = windows.margin_samples + shift_samples
-    parts = [encoders.imu((windows.imu[start : start + chunk, first : first + 3 * windows.frames] / imu_scale).astype(np.float32))
+    parts = [encoders.imu(normalisation.imu_input(windows.imu[start : start + chunk, first : first + 3 * windows.frames]))
              for start in range(0, windows.sample_count, chunk)]
     return np.concatenate(parts) if parts else np.zeros((0, windows.frames, 0), np.float32)
 
@@ -74,17 +73,11 @@ def embed_imu(encoders: Encoders, windows: WindowSet, normalisation: Normalisati
 def _superpixel_chunks(encoders: Encoders, windows: WindowSet, normalisation: Normalisation,
                        chunk: int) -> Iterator[tuple[slice, np.ndarray]]:
     """(rows, their embeddings [rows, T, H]) for consecutive chunks of superpixel rows."""
-    flow_scale = np.asarray(normalisation.flow_px, np.float32)
-    shoulder_scale = np.asarray(normalisation.shoulders_px, np.float32)
-    box_scale = np.asarray(normalisation.box_size_px, np.float32)
     for start in range(0, windows.flow_px.shape[0], chunk):
         rows = slice(start, start + chunk)
         owner = windows.superpixel_track[rows]
-        yield rows, encoders.visual(
-            (windows.flow_px[rows] / flow_scale).astype(np.float32),
-            (windows.shoulders_px[owner] / shoulder_scale).astype(np.float32),
-            (windows.box_size_px[owner] / box_scale).astype(np.float32),
-        )
+        yield rows, encoders.visual(*normalisation.visual_input(
+            windows.flow_px[rows], windows.shoulders_px[owner], windows.box_size_px[owner]))
 
 
 def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256) -> np.ndarray:

@@ -114,7 +114,7 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
             "min_track_frames": window.min_track_frames,
             "max_gap_frames": "as vehicle_sdk.features.FeatureOptions",
         },
-        "normalisation": {"rule": runtime.NORMALISATION_RULE, **checkpoint.normalisation.to_json()},
+        "normalisation": checkpoint.normalisation.to_json(),
         "encoder": {
             "hidden_size": hidden,
             "imu_conv_channels": checkpoint.encoder.imu_conv_channels,

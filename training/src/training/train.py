@@ -22,7 +22,7 @@ from training.embedding import TorchEncoders, candidate_distances, embed_windows
 from training.evaluation import AccuracyTable, score
 from training.losses import LossTerms, triplet_with_positive_l2, window_triplet_with_positive_l2
 from training.models import ImuEncoder, VisualEncoder
-from training.normalisation import Normalisation
+from training.normalisation import RULES_BY_NAME, Normalisation
 from training.triplets import TripletBatch, TripletSampler
 from training.window_batches import WindowBatch, WindowBatchSampler
 from training.windows import WindowSet
@@ -95,7 +95,7 @@ class Checkpoint:
             visual_encoder=visual_encoder.eval(),
             window=window,
             encoder=encoder,
-            train=TrainConfig(**data["train"]),
+            train=TrainConfig(**{"normalisation": "pixels", **data["train"]}),  # older checkpoints were in pixels
             normalisation=Normalisation.from_json(data["normalisation"]),
             extra=data["extra"],
         )
@@ -145,12 +145,15 @@ def train(
 
     Raises:
         ValueError: when the training windows hold no sample that can form a triplet, or when
-            ``config`` asks for hard negatives with window negatives or names unknown negatives.
+            ``config`` asks for hard negatives with window negatives or names unknown negatives or an
+            unknown normalisation.
     """
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     out_dir.mkdir(parents=True, exist_ok=True)
-    normalisation = Normalisation.fit(train_windows)
+    if config.normalisation not in RULES_BY_NAME:
+        raise ValueError(f"normalisation must be one of {sorted(RULES_BY_NAME)}, not {config.normalisation!r}")
+    normalisation = Normalisation.fit(train_windows, RULES_BY_NAME[config.normalisation])
     imu_encoder = ImuEncoder(encoder, window.imu_samples_per_frame)
     visual_encoder = VisualEncoder(encoder)
     parameters = list(imu_encoder.parameters()) + list(visual_encoder.parameters())

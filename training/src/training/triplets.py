@@ -68,10 +68,7 @@ class TripletSampler:
         self.samples = trainable_samples(windows)
         self.nearest_negative = nearest_negative
         self.hard_fraction = hard_fraction
-        self._imu_scale = np.asarray(normalisation.imu, np.float32)
-        self._flow_scale = np.asarray(normalisation.flow_px, np.float32)
-        self._shoulder_scale = np.asarray(normalisation.shoulders_px, np.float32)
-        self._box_scale = np.asarray(normalisation.box_size_px, np.float32)
+        self.normalisation = normalisation
         self._imu_rate = window_config.imu_samples / window_config.duration_s
 
     def __len__(self) -> int:
@@ -115,7 +112,7 @@ class TripletSampler:
         imu = self.windows.imu_window(sample, shift)
         if self.augment.acceleration_noise_mps2 or self.augment.rotation_noise_radps:
             imu = add_imu_noise(self.rng, imu, self.augment)
-        return (imu / self._imu_scale).astype(np.float32)
+        return self.normalisation.imu_input(imu)
 
     def draw_superpixel(self, track: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One random superpixel of a track with its shoulders and box, augmented, normalised.
@@ -128,11 +125,7 @@ class TripletSampler:
         box = self.windows.box_size_px[track]
         flow, shoulders, box = drop_frames(self.rng, flow, shoulders, box, self.augment.dropped_frame_probability)
         flow, shoulders, box = fragment_track(self.rng, flow, shoulders, box, self.augment)
-        return (
-            (flow / self._flow_scale).astype(np.float32),
-            (shoulders / self._shoulder_scale).astype(np.float32),
-            (box / self._box_scale).astype(np.float32),
-        )
+        return self.normalisation.visual_input(flow, shoulders, box)
 
 
 def stack_inputs(parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

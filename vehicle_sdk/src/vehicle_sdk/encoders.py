@@ -5,7 +5,8 @@ Everything the encoders need at run time comes from ``models/model_card.json`` (
 divisors and the distance rule. Nothing here imports torch.
 
     IMU window [450, 6] (m/s², rad/s)      ──/ divisors ──► imu_encoder    ──► [T, H]
-    track: v [K, T, 2], k [T, 4], b [T, 2] ──/ divisors ──► visual_encoder ──► [K, T, H] ─mean over K─► [T, H]
+    track: v [K, T, 2], k [T, 4], b [T, 2] ──the card's rule (vehicle_sdk.normalisation)──► visual_encoder
+                                           ──► [K, T, H] ─mean over K─► [T, H]
     distance = sqrt(mean_t sum_h (imu[t, h] − visual[t, h])²)
 """
 
@@ -21,6 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from vehicle_sdk.features import TrackWindow
+from vehicle_sdk.normalisation import BODY_HEIGHT_RULE, NORMALISATION_RULES, visual_inputs
 
 CARD_NAME = "model_card.json"
 CARD_FORMAT = "rendezvous-model-card/1"
@@ -39,7 +41,8 @@ REQUIRED: dict[str, tuple[str, ...]] = {
 
 DISTANCE_RULE = "sqrt(mean over steps t of sum over h of (imu[t, h] - visual[t, h])**2)"
 VISUAL_REDUCTION = "mean of the visual embeddings [T, H] over the candidate's superpixels, then the distance"
-NORMALISATION_RULE = "input / divisor per channel (no shift, so zero padding stays zero)"
+# What a new export writes; cards naming any of NORMALISATION_RULES load.
+NORMALISATION_RULE = BODY_HEIGHT_RULE
 _CHANNELS = {"imu": 6, "flow_px": 2, "shoulders_px": 4, "box_size_px": 2}
 
 
@@ -75,8 +78,8 @@ def validate_card(card: dict) -> None:
                 raise ModelCardError(f"missing {section + '.' if section else ''}{key}")
     if card["matching"]["distance"] != DISTANCE_RULE or card["matching"]["visual_reduction"] != VISUAL_REDUCTION:
         raise ModelCardError("the card's distance rule or visual reduction is not the one this runtime computes")
-    if card["normalisation"]["rule"] != NORMALISATION_RULE:
-        raise ModelCardError("the card's normalisation rule is not the one this runtime applies")
+    if card["normalisation"]["rule"] not in NORMALISATION_RULES:
+        raise ModelCardError("the card's normalisation rule is not one this runtime applies")
     for name, count in _CHANNELS.items():
         divisors = card["normalisation"][name]
         if len(divisors) != count or not all(isinstance(d, (int, float)) and d > 0 for d in divisors):
@@ -108,8 +111,9 @@ def write_card(card: dict, folder: str | Path) -> Path:
 
 @dataclass(frozen=True)
 class InputScales:
-    """The card's per-channel divisors: ``imu`` 6, ``flow_px`` 2, ``shoulders_px`` 4, ``box_size_px`` 2."""
+    """The card's rule and per-channel divisors: ``imu`` 6, ``flow_px`` 2, ``shoulders_px`` 4, ``box_size_px`` 2."""
 
+    rule: str
     imu: np.ndarray
     flow_px: np.ndarray
     shoulders_px: np.ndarray
@@ -118,7 +122,13 @@ class InputScales:
     @classmethod
     def from_card(cls, card: dict) -> InputScales:
         section = card["normalisation"]
-        return cls(**{name: np.asarray(section[name], np.float32) for name in _CHANNELS})
+        return cls(rule=section["rule"], **{name: np.asarray(section[name], np.float32) for name in _CHANNELS})
+
+    def visual(self, flow_px: np.ndarray, shoulders_px: np.ndarray,
+               box_size_px: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Raw rows (flow [B, T, 2], shoulders [B, T, 4], box [B, T, 2], pixels) → normalised encoder inputs."""
+        return visual_inputs(self.rule, flow_px, shoulders_px, box_size_px, self.flow_px, self.shoulders_px,
+                             self.box_size_px)
 
 
 def embedding_distance(imu_embedding: np.ndarray, visual_embeddings: np.ndarray) -> np.ndarray:
@@ -218,8 +228,7 @@ class Encoders:
         flow = np.concatenate([t.v for t in tracks if len(t.v)])
         shoulders = np.stack([t.k for t in tracks])[owner]
         box_size = np.stack([t.b for t in tracks])[owner]
-        per_superpixel = self.sessions.visual(flow / self.scales.flow_px, shoulders / self.scales.shoulders_px,
-                                              box_size / self.scales.box_size_px)
+        per_superpixel = self.sessions.visual(*self.scales.visual(flow, shoulders, box_size))
         sums = np.zeros((len(tracks), *per_superpixel.shape[1:]), np.float64)
         np.add.at(sums, owner, per_superpixel)
         counts = np.asarray(rows, np.float64)[:, None, None]

@@ -3,7 +3,7 @@
 The paper's mapping is "the same conv-1D and LSTM-IMU network" as the method, trained by supervised
 regression with the 2D optical flow as ground truth; at test time the predicted flow is matched to
 each candidate's flow. Here: :class:`~training.models.ImuEncoder` plus a linear head to (dx, dy)
-per frame, mean squared error against one random superpixel of the carrier (normalised units,
+per frame, mean squared error against one random superpixel of the carrier (pixel flow over its RMS, as the paper,
 the same augmentation as the method); a candidate's distance is the RMS gap between the predicted
 flow and the mean of the candidate's superpixel flows.
 """
@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 from tqdm import tqdm
+from vehicle_sdk.normalisation import PIXEL_RULE
 
 from training.augment import AugmentConfig
 from training.config import EncoderConfig, TrainConfig, WindowConfig
@@ -47,10 +48,11 @@ class FlowRegressionBaseline:
     def distances(self, windows: WindowSet) -> list[np.ndarray]:
         """Per sample, the RMS gap between predicted flow and each candidate's mean flow, [N]."""
         m, length = windows.margin_samples, 3 * windows.frames
-        imu = windows.imu[:, m : m + length] / np.asarray(self.normalisation.imu, np.float32)
-        flow_scale = np.asarray(self.normalisation.flow_px, np.float32)
+        imu = self.normalisation.imu_input(windows.imu[:, m : m + length])
+        owner = windows.superpixel_track
+        flow, _, _ = self.normalisation.visual_input(windows.flow_px, windows.shoulders_px[owner], windows.box_size_px[owner])
         sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, 2))
-        np.add.at(sums, windows.superpixel_track, windows.flow_px / flow_scale)
+        np.add.at(sums, owner, flow)
         track_flow = torch.from_numpy((sums / np.maximum(windows.track_superpixels[:, 1], 1)[:, None, None]).astype(np.float32))
         with torch.no_grad():
             predicted = torch.cat([self.model.eval()(torch.from_numpy(imu[i : i + 256].astype(np.float32)))
@@ -72,7 +74,7 @@ def train_flow_regression(
     """Fit :class:`ImuToFlow` on the training windows (Adam, ``config.epochs`` passes)."""
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
-    normalisation = Normalisation.fit(train_windows)
+    normalisation = Normalisation.fit(train_windows, PIXEL_RULE)
     model = ImuToFlow(encoder, window.imu_samples_per_frame)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     sampler = TripletSampler(train_windows, normalisation, augment, window, config.seed + 1)
