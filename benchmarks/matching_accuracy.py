@@ -45,6 +45,7 @@ from vehicle_sdk.matching.calibration import (
     LabelledWindow,
     Outcome,
     absent_sequences,
+    someone_in_view,
     decision_rates,
     expected_calibration_error,
     fit_evidence,
@@ -264,7 +265,7 @@ def decision_curve(sequences: list[list[LabelledWindow]], options: EvidenceOptio
     present = [o for o in outcomes(sequences, options) if o.carrier_track_id is not None]
     confidence = np.array([matchable(o) for o in present])
     right = np.array([o.track_id == o.carrier_track_id for o in present])
-    absent_rides = [ride for ride in sequence_outcomes(absent_sequences(sequences), options) if ride]
+    absent_rides = someone_in_view(sequence_outcomes(absent_sequences(sequences), options))
     ride_peak = np.array([max(matchable(o) for o in ride) for ride in absent_rides])
     curve: dict[str, list[float]] = {"threshold": [], "coverage": [], "match_accuracy": [],
                                      "absent_ride_false_match_rate": []}

@@ -13,9 +13,31 @@ def _sequence(rng, windows=15, carrier=(0.6, 0.2), others=(0.9, 0.2), count=3, s
             for _ in range(windows)]
 
 
-def test_absent_copies_leave_the_carrier_out_and_drop_emptied_windows() -> None:
+def test_absent_copies_leave_the_carrier_out_and_keep_emptied_windows() -> None:
     sequence = [LabelledWindow({0: 0.4, 1: 1.0, 2: 1.1}, 0), LabelledWindow({3: 1.0}, 3), LabelledWindow({4: 2.0}, None)]
-    assert calibration.absent_sequences([sequence]) == [[LabelledWindow({1: 1.0, 2: 1.1}, None)]]
+    assert calibration.absent_sequences([sequence]) == [[LabelledWindow({1: 1.0, 2: 1.1}, None), LabelledWindow({}, None)]]
+
+
+def test_emptied_windows_age_the_evidence_as_the_engine_does() -> None:
+    """A look-alike (track 2) near the phone twice, with windows where only the carrier was in view between: in the
+    rider-absent copy those windows are empty, and the evidence fades through them as it does live."""
+    options = EvidenceOptions(margin_temperature=0.1, gate_temperature=0.1, absent_distance=1.0, forgetting=0.5,
+                              match_probability=0.9)
+    lookalike = LabelledWindow({1: 0.2, 2: 0.3, 3: 1.5}, 1)
+    ride = [lookalike, LabelledWindow({1: 0.2}, 1), LabelledWindow({1: 0.2}, 1), lookalike]
+    [absent] = calibration.sequence_outcomes(calibration.absent_sequences([ride]), options)
+    live = SequentialEvidence(options)
+    expected = [live.update(w.distances) for w in calibration.absent_sequences([ride])[0]]
+    assert [o.confidence for o in absent] == pytest.approx([v.confidence for v in expected])
+    assert [o.track_id for o in absent] == [2, None, None, 2]
+    gapless = calibration.sequence_outcomes(calibration.absent_sequences([[lookalike, lookalike]]), options)[0]
+    assert absent[-1].confidence < gapless[-1].confidence
+    # A ride whose rider-absent copy never shows anyone could fool no one: it counts in neither rate.
+    alone = [LabelledWindow({1: 0.2}, 1)] * 3
+    with_alone = calibration.decision_rates([ride, alone], options)
+    without = calibration.decision_rates([ride], options)
+    assert with_alone.absent_false_match_rate == without.absent_false_match_rate
+    assert with_alone.absent_ride_false_match_rate == without.absent_ride_false_match_rate
 
 
 def test_the_fit_keeps_matches_accurate_and_rare_with_the_rider_absent() -> None:

@@ -59,13 +59,14 @@ Sequences = Sequence[Sequence[LabelledWindow]]
 
 
 def absent_sequences(sequences: Sequences) -> list[list[LabelledWindow]]:
-    """Each sequence as the camera would show it without the rider: the carrier left out of every window."""
-    out = []
-    for sequence in sequences:
-        windows = [LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None, w.overlaps)
-                   for w in sequence if w.carrier_track_id is not None]
-        out.append([w for w in windows if w.distances])
-    return out
+    """Each sequence as the camera would show it without the rider: the carrier left out of every window.
+
+    A window that held only the carrier stays, empty: the engine still receives the phone's window with
+    nobody in view, and the evidence it holds ages through it.
+    """
+    return [[LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None, w.overlaps)
+             for w in sequence if w.carrier_track_id is not None]
+            for sequence in sequences]
 
 
 @dataclass(frozen=True)
@@ -102,8 +103,8 @@ def outcomes(sequences: Sequences, options: EvidenceOptions) -> list[Outcome]:
 
 
 def sequential_nll(sequences: Sequences, options: EvidenceOptions) -> float:
-    """Mean −log posterior of the truth (the carrier, or "not in view") over every window of every sequence."""
-    scored = outcomes(sequences, options)
+    """Mean −log posterior of the truth (the carrier, or "not in view") over every window with a candidate."""
+    scored = [o for o in outcomes(sequences, options) if o.track_id is not None]
     return -sum(math.log(max(o.truth_probability, 1e-12)) for o in scored) / max(len(scored), 1)
 
 
@@ -114,8 +115,10 @@ class DecisionRates:
     Attributes:
         coverage: share of windows with the carrier among the candidates that were decided MATCH.
         match_accuracy: share of those MATCH decisions that named the carrier (None without any).
-        absent_false_match_rate: share of windows without the carrier (the rider-absent copies) decided MATCH.
-        absent_ride_false_match_rate: share of rider-absent copies (rides) with at least one MATCH.
+        absent_false_match_rate: share of windows without the carrier (the rider-absent copies) decided MATCH,
+            over those with someone else in view.
+        absent_ride_false_match_rate: share of rider-absent copies (rides) with at least one MATCH, over those
+            with someone else in view at some point.
         first_match_accuracy: share of the rides with a MATCH whose first MATCH named the carrier (None without any).
     """
 
@@ -124,6 +127,11 @@ class DecisionRates:
     absent_false_match_rate: float
     absent_ride_false_match_rate: float
     first_match_accuracy: float | None
+
+
+def someone_in_view(rides: Sequence[Sequence[Outcome]]) -> list[Sequence[Outcome]]:
+    """The rides (rider-absent copies) with a candidate in at least one window: those a look-alike could fool."""
+    return [ride for ride in rides if any(o.track_id is not None for o in ride)]
 
 
 def decision_rates(sequences: Sequences, options: EvidenceOptions) -> DecisionRates:
@@ -151,9 +159,9 @@ def _rates(present: Sequence[Sequence[Outcome]], absent: Sequence[Sequence[Outco
                 visible += 1
                 matches += matched
                 correct += matched and o.track_id == o.carrier_track_id
-    absent_windows = sum(len(ride) for ride in absent)
+    absent_windows = sum(o.track_id is not None for ride in absent for o in ride)
     false_windows = sum(is_match(o) for ride in absent for o in ride)
-    rides = [ride for ride in absent if ride]
+    rides = someone_in_view(absent)
     false_rides = sum(any(is_match(o) for o in ride) for ride in rides)
     return DecisionRates(matches / max(visible, 1), correct / matches if matches else None,
                          false_windows / max(absent_windows, 1), false_rides / max(len(rides), 1),
