@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/identity_switches.py --dataset /work/cache/training/bench-f --split test
 
 Reads each scene's ``results.jsonl`` (``python -m vehicle_sdk locate``) and ``truth.json``, and replays every
-phone's windows through the committed ``matching.json`` evidence (sequential) and through the same options
-with no memory (λ → 0, one window alone). A window counts when the phone moved and the carrier is among two
+phone's windows through the committed ``matching.json`` evidence (sequential) and through evidence with no
+memory (λ → 0, one window alone) fitted the same way on the validation scenes' stored lines (as
+``benchmarks/matching_accuracy.py`` fits it). A window counts when the phone moved and the carrier is among two
 or more candidates. It is "after an identity switch" when, within the last ``--after`` windows, the
 carrier's track id changed while its previous id stayed a candidate, now on someone else (the tracker swapped
 two people, or a fragment's id went on). Reports the pick (highest posterior) accuracy and the accuracy of
@@ -14,16 +15,25 @@ the windows with confidence ≥ ``--confident`` in each group. SIMULATED.
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 from pathlib import Path
 
 from vehicle_sdk.engine import read_calibration
-from vehicle_sdk.evaluate_command import Truth
-from vehicle_sdk.matching import Decision, SequentialEvidence
-from vehicle_sdk.matching.calibration import ONE_WINDOW_FORGETTING
+from vehicle_sdk.evaluate_command import Truth, labelled_sequences
+from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
+from vehicle_sdk.matching.calibration import ONE_WINDOW_FORGETTING, fit_evidence
 from vehicle_sdk.results import read_results
 
 RULES = ("sequential", "one window alone")
+
+
+def fit_one_window(dataset: Path, results: str) -> EvidenceOptions:
+    """The no-memory evidence fitted on the validation scenes' stored lines, as the matching benchmark fits it."""
+    sequences = [sequence for scene in sorted(dataset.glob("*val_*")) if (scene / results).is_file()
+                 for sequence in labelled_sequences(read_results(scene / results), Truth.read(scene))]
+    if not sequences:
+        raise SystemExit(f"no validation scene in {dataset} has {results}: the one-window rule is fitted on them")
+    fitted, _ = fit_evidence(sequences, forgetting_grid=(ONE_WINDOW_FORGETTING,))
+    return fitted
 
 
 def main() -> None:
@@ -38,7 +48,7 @@ def main() -> None:
     sequential = read_calibration(args.models)
     if sequential is None:
         parser.error(f"no matching.json in {args.models}")
-    options = {"sequential": sequential, "one window alone": replace(sequential, forgetting=ONE_WINDOW_FORGETTING)}
+    options = {"sequential": sequential, "one window alone": fit_one_window(args.dataset, args.results)}
     # group → rule → [windows, right picks, confident windows, right confident picks]
     counts: dict[str, dict[str, list[int]]] = {}
     scenes = sorted(p for p in args.dataset.glob(f"*{args.split}_*") if (p / args.results).is_file())
@@ -53,7 +63,8 @@ def main() -> None:
             previous_carrier, since_switch = None, args.after + 1
             for result in results:
                 moving = result.decision is not Decision.INSUFFICIENT_MOTION
-                verdicts = {rule: states[rule].update(result.distances, sufficient_motion=moving) for rule in RULES}
+                verdicts = {rule: states[rule].update(result.distances, sufficient_motion=moving, overlaps=result.overlaps)
+                            for rule in RULES}
                 carrier = truth.carrier_in(result)
                 since_switch += 1
                 if carrier in result.distances:
