@@ -11,6 +11,25 @@ def test_imu_encoder_maps_three_samples_per_frame_to_one_step():
     assert out.shape == (3, 30, 8)
 
 
+def test_imu_encoder_sees_the_magnitudes_of_acceleration_and_rotation_rate():
+    torch.manual_seed(1)
+    encoder = ImuEncoder(SMALL)
+    assert encoder.conv.in_channels == 8
+    with torch.no_grad():
+        encoder.conv.weight[:, :6] = 0.0  # only |a| and |ω| reach the LSTM
+    imu = torch.randn(2, 90, 6)
+    rotation = torch.linalg.qr(torch.randn(3, 3)).Q  # orthogonal: the phone turned in the hand, every norm kept
+    turned = torch.cat([imu[..., :3] @ rotation.T, imu[..., 3:] @ rotation.T], dim=-1)
+    with torch.no_grad():
+        torch.testing.assert_close(encoder(turned), encoder(imu))
+        assert not torch.allclose(encoder(2 * imu), encoder(imu))
+
+
+def test_the_papers_imu_encoder_takes_the_six_channels_only():
+    paper = ImuEncoder(EncoderConfig(hidden_size=8, imu_conv_channels=4, imu_magnitudes=False))
+    assert paper.conv.in_channels == 6 and paper(torch.randn(2, 90, 6)).shape == (2, 30, 8)
+
+
 def test_visual_encoder_sums_branches_with_alpha_and_beta():
     torch.manual_seed(0)
     encoder = VisualEncoder(EncoderConfig(hidden_size=8, alpha=0.5, beta=0.0))

@@ -26,6 +26,20 @@ def test_run_writes_checkpoint_history_and_curve(trained):
     assert checkpoint.encoder.hidden_size == 16
 
 
+def test_a_checkpoint_from_before_the_imu_magnitudes_loads_as_the_papers_encoder(trained, tmp_path):
+    import torch
+
+    result, _ = trained
+    data = torch.load(result.checkpoint, map_location="cpu", weights_only=True)
+    del data["encoder"]["imu_magnitudes"]
+    data["imu_encoder"]["conv.weight"] = data["imu_encoder"]["conv.weight"][:, :6]  # what a 6-channel Conv1D saved
+    old = tmp_path / "old.pt"
+    torch.save(data, old)
+    checkpoint = Checkpoint.load(old)
+    assert checkpoint.encoder.imu_magnitudes is False
+    assert checkpoint.imu_encoder.conv.in_channels == 6
+
+
 def test_no_trainable_sample_is_a_clear_error(make_window, tiny, tmp_path):
     import numpy as np
 

@@ -62,12 +62,16 @@ class EncoderConfig:
         imu_conv_channels: output channels of the IMU Conv1D (kernel = stride = 3 maps 450 to 150 steps).
         alpha: weight of the shoulder-keypoint branch f_Pose (0.5 in the paper).
         beta: weight of the box-size branch f_Box (0.2 in the paper).
+        imu_magnitudes: the IMU Conv1D also sees |a| and |ω| of its normalised input (8 channels, not
+            the paper's 6). How the phone sits in the hand or pocket is unknown, and the magnitudes are
+            the part of the motion that does not depend on it; a Conv1D + ReLU can only approximate them.
     """
 
     hidden_size: int = 64
     imu_conv_channels: int = 32
     alpha: float = 0.5
     beta: float = 0.2
+    imu_magnitudes: bool = True
 
 
 @dataclass(frozen=True)

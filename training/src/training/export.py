@@ -121,6 +121,7 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
             "embedding_shape": [window.frames, hidden],
             "alpha": checkpoint.encoder.alpha,
             "beta": checkpoint.encoder.beta,
+            "imu_magnitudes": checkpoint.encoder.imu_magnitudes,
         },
         "matching": {
             "distance": runtime.DISTANCE_RULE,

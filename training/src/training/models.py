@@ -18,15 +18,21 @@ class ImuEncoder(nn.Module):
     """f_IMU: Conv1D (to the visual step count and width) then LSTM.
 
     Input ``imu`` [B, 3 T, 6], the normalised (a_x, a_y, a_z, ω_x, ω_y, ω_z) window;
-    output [B, T, H].
+    output [B, T, H]. With ``config.imu_magnitudes`` the Conv1D sees [B, 3 T, 8]: the six channels
+    and the Euclidean norms of the normalised acceleration and rotation-rate triples, computed here
+    (so inside the exported graph: the model input stays the six channels).
     """
 
     def __init__(self, config: EncoderConfig = EncoderConfig(), samples_per_step: int = 3) -> None:
         super().__init__()
-        self.conv = nn.Conv1d(6, config.imu_conv_channels, kernel_size=samples_per_step, stride=samples_per_step)
+        self.magnitudes = config.imu_magnitudes
+        channels = 8 if self.magnitudes else 6
+        self.conv = nn.Conv1d(channels, config.imu_conv_channels, kernel_size=samples_per_step, stride=samples_per_step)
         self.lstm = nn.LSTM(config.imu_conv_channels, config.hidden_size, batch_first=True)
 
     def forward(self, imu: torch.Tensor) -> torch.Tensor:
+        if self.magnitudes:
+            imu = torch.cat([imu, imu[..., :3].norm(dim=-1, keepdim=True), imu[..., 3:].norm(dim=-1, keepdim=True)], dim=-1)
         steps = torch.relu(self.conv(imu.transpose(1, 2))).transpose(1, 2)
         hidden, _ = self.lstm(steps)
         return hidden

@@ -85,7 +85,7 @@ class Checkpoint:
     def load(cls, path: Path) -> Checkpoint:
         data = torch.load(path, map_location="cpu", weights_only=True)
         window = WindowConfig(**data["window"])
-        encoder = EncoderConfig(**data["encoder"])
+        encoder = EncoderConfig(**{"imu_magnitudes": False, **data["encoder"]})  # older IMU encoders saw 6 channels
         imu_encoder = ImuEncoder(encoder, window.imu_samples_per_frame)
         imu_encoder.load_state_dict(data["imu_encoder"])
         visual_encoder = VisualEncoder(encoder)
