@@ -1,5 +1,5 @@
 """Where the encoders go wrong: nearest-candidate accuracy by the carrier's box height, phone placement and
-role, and who the confuser is.
+role, by what the tracker did to the carrier's identity in the window, and who the confuser is.
 
     .venv/bin/python benchmarks/nearest_errors.py --dataset /work/cache/training/bench-f
 
@@ -7,7 +7,10 @@ Reads each test scene's ``results.jsonl`` (``python -m vehicle_sdk locate SCENE 
 --out SCENE/results.jsonl``), its ``features.npz`` and the simulator's ``truth.json``. A window counts when the
 carrier is among two or more candidates and the phone moved. Height is the median box height of a track over the
 window, px. The confuser is the person whose tracker span holds the nearest (wrong) candidate for most of the
-window; a "group-mate" walks beside the carrier at the same speed and heading. SIMULATED.
+window; a "group-mate" walks beside the carrier at the same speed and heading. The carrier's track is "whole"
+when the simulated tracker reported the carrier under that one id in every frame of the window and under it no one
+else, "part" when that id held only the carrier but not for the whole window (entering, leaving, or the id moved
+to someone else), and "shared" when the id also held someone else in the window (an identity swap). SIMULATED.
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ class CountedWindow:
     placement: str
     role: str
     confuser: str
+    track_state: str
+    candidates: int
 
 
 def median_height_px(log: PerceptionLog, track: int, first_frame: int, last_frame: int) -> float:
@@ -57,6 +62,18 @@ def owner(people: list[dict], track: int, first_frame: int, last_frame: int) -> 
             if overlap > best_overlap:
                 best, best_overlap = person, overlap
     return best
+
+
+def track_state(people: list[dict], carrier: dict, track: int, first_frame: int, last_frame: int) -> str:
+    """What the tracker's id ``track`` held over frames first..last: "whole", "part" or "shared" (module doc)."""
+    frames: dict[int, int] = defaultdict(int)
+    for person in people:
+        for span in person["tracks"]:
+            if span["id"] == track:
+                frames[person["person"]] += max(0, min(span["last_frame"], last_frame) - max(span["first_frame"], first_frame) + 1)
+    if any(count > 0 for person, count in frames.items() if person != carrier["person"]):
+        return "shared"
+    return "whole" if frames[carrier["person"]] >= last_frame - first_frame + 1 else "part"
 
 
 def placement_at(person: dict, t_s: float) -> str:
@@ -96,7 +113,8 @@ def windows_of(scene: Path, results_name: str) -> list[CountedWindow]:
         right = nearest == carrier_track
         confuser = "" if right else relation(carrier, owner(people, nearest, *span))
         out.append(CountedWindow(median_height_px(log, carrier_track, *span), median_height_px(log, nearest, *span),
-                                 right, placement_at(carrier, middle_s), carrier["role"], confuser))
+                                 right, placement_at(carrier, middle_s), carrier["role"], confuser,
+                                 track_state(people, carrier, carrier_track, *span), len(result.distances)))
     return out
 
 
@@ -107,6 +125,18 @@ def print_breakdown(title: str, windows: list[CountedWindow], key: str) -> None:
     print(f"\n| {title} | windows | nearest is the carrier |\n|---|---|---|")
     for name, rights in sorted(groups.items()):
         print(f"| {name} | {len(rights)} | {np.mean(rights):.3f} |")
+
+
+def print_by_track_state(windows: list[CountedWindow]) -> None:
+    """Accuracy by the carrier's track state, pooled and by candidates (Table II's N, 6+ pooled)."""
+    print("\n| carrier's track in the window | windows | nearest is the carrier | N = 2 | 3 | 4 | 5 | 6+ | mean N = 2..5 |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for state in ("whole", "part", "shared", "part or shared", "all"):
+        members = [w for w in windows if state == "all" or w.track_state in state.split(" or ")]
+        by_n = [[w.right for w in members if min(w.candidates, 6) == n] for n in range(2, 7)]
+        cells = [f"{np.mean(r):.3f} ({len(r)})" if r else "–" for r in by_n]
+        mean = np.mean([np.mean(r) for r in by_n[:4] if r])
+        print(f"| {state} | {len(members)} | {np.mean([w.right for w in members]):.3f} | {' | '.join(cells)} | {mean:.3f} |")
 
 
 def main() -> None:
@@ -126,6 +156,7 @@ def main() -> None:
         print(f"| {label} | {int(members.sum())} | {right[members].mean():.3f} |")
     print_breakdown("carrier's phone placement", windows, "placement")
     print_breakdown("carrier's role", windows, "role")
+    print_by_track_state(windows)
     wrong = [w for w in windows if not w.right]
     wrong_carrier = np.array([w.carrier_height_px for w in wrong])
     wrong_nearest = np.array([w.nearest_height_px for w in wrong])
