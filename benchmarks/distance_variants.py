@@ -1,4 +1,4 @@
-"""Two ways to turn the encoders' outputs into a track's distance that were tried and not adopted.
+"""Three ways to turn the encoders' outputs into a track's distance that were tried and not adopted.
 
     .venv/bin/python benchmarks/distance_variants.py --recordings /work/cache/training/sim-abcd \\
         --checkpoint /work/cache/training/run-f/best.pt
@@ -8,7 +8,11 @@ On the validation and test splits, with the checkpoint's torch encoders (no retr
 1. pooling a track's superpixels: the mean of their embeddings, then the distance (what the vehicle does),
    against the mean, median, root-mean-square or minimum of the per-superpixel distances;
 2. searching the clock: the IMU window taken up to k samples (at 90 Hz) earlier or later, and each candidate's
-   smallest distance over the shifts, against no search.
+   smallest distance over the shifts, against no search;
+3. weighting the steps of the window (the shipped rule is the root of the mean squared gap over every step):
+   only the steps from the 30th on (the LSTMs have seen a second), only the frames the candidate is in view
+   (the rest are zero padding), the mean with the worst 10 % of steps left out (an identity swap spoils a
+   stretch of steps), and a vote (the candidate nearest at the most steps).
 
 Accuracy is DESIGN.md's nearest-candidate rule, mean over N = 2..5 and pooled over N ≥ 2. SIMULATED.
 """
@@ -35,6 +39,24 @@ POOLING: dict[str, Callable[[np.ndarray], float]] = {
     "minimum distance": lambda d: float(d.min()),
 }
 SHIFT_STEPS = (3, 6, 9)
+LATE_FROM_STEP = 30
+TRIMMED_SHARE = 0.1
+
+
+def _vote(gaps: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """Minus the steps at which each candidate is nearest; ties broken by the mean gap."""
+    wins = np.bincount(np.argmin(gaps, axis=0), minlength=gaps.shape[0])
+    return -wins + 1e-6 * gaps.mean(axis=1)
+
+
+STEP_RULES: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    f"steps from {LATE_FROM_STEP} on": lambda gaps, seen: gaps[:, LATE_FROM_STEP:].mean(axis=1),
+    "frames in view only": lambda gaps, seen: (gaps * seen).sum(axis=1) / np.maximum(seen.sum(axis=1), 1),
+    f"worst {TRIMMED_SHARE:.0%} of steps left out": lambda gaps, seen: np.sort(gaps, axis=1)[
+        :, : int(round(gaps.shape[1] * (1 - TRIMMED_SHARE)))].mean(axis=1),
+    "vote over steps": _vote,
+}
+"""Per candidate from its squared gaps [N, T] and in-view mask [N, T]: a score, lower is nearer, [N]."""
 
 
 def main() -> None:
@@ -69,6 +91,12 @@ def main() -> None:
             rows[f"clock search ±{step} samples ({step / 0.09:.0f} ms)"] = [
                 np.min([embedding_distance(shifted[s][q], embeddings.track[windows.candidate_tracks(q)])
                         for s in range(-step, step + 1, 3)], axis=0) for q in range(windows.sample_count)]
+        for name, rule in STEP_RULES.items():
+            rows[name] = []
+            for q in range(windows.sample_count):
+                tracks = windows.candidate_tracks(q)
+                gaps = ((embeddings.imu[q][None] - embeddings.track[tracks]) ** 2).sum(axis=-1)
+                rows[name].append(rule(gaps, windows.box_size_px[tracks, :, 0] > 0))
         for name, distances in rows.items():
             table = score(windows, distances)
             print(f"| {split} | {name} | {table.mean_2_to_5():.3f} | {table.pooled():.3f} |")
