@@ -1,7 +1,7 @@
 """Where the encoders go wrong: nearest-candidate accuracy by the carrier's box height, phone placement and
 role, by what the tracker did to the carrier's identity in the window, and who the confuser is.
 
-    .venv/bin/python benchmarks/nearest_errors.py --dataset /work/cache/training/bench-f
+    .venv/bin/python benchmarks/nearest_errors.py --dataset /work/cache/training/bench-f [--png FIGURE.png]
 
 Reads each test scene's ``results.jsonl`` (``python -m vehicle_sdk locate SCENE --features SCENE/features.npz
 --out SCENE/results.jsonl``), its ``features.npz`` and the simulator's ``truth.json``. A window counts when the
@@ -127,22 +127,64 @@ def print_breakdown(title: str, windows: list[CountedWindow], key: str) -> None:
         print(f"| {name} | {len(rights)} | {np.mean(rights):.3f} |")
 
 
+TRACK_STATES = ("whole", "part", "shared", "part or shared", "all")
+
+
+def accuracy_by_n(windows: list[CountedWindow], state: str) -> list[list[bool]]:
+    """Right/wrong of the windows in ``state`` (a state, "a or b", or "all"), per N = 2, 3, 4, 5, 6+."""
+    members = [w for w in windows if state == "all" or w.track_state in state.split(" or ")]
+    return [[w.right for w in members if min(w.candidates, 6) == n] for n in range(2, 7)]
+
+
 def print_by_track_state(windows: list[CountedWindow]) -> None:
     """Accuracy by the carrier's track state, pooled and by candidates (Table II's N, 6+ pooled)."""
     print("\n| carrier's track in the window | windows | nearest is the carrier | N = 2 | 3 | 4 | 5 | 6+ | mean N = 2..5 |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for state in ("whole", "part", "shared", "part or shared", "all"):
-        members = [w for w in windows if state == "all" or w.track_state in state.split(" or ")]
-        by_n = [[w.right for w in members if min(w.candidates, 6) == n] for n in range(2, 7)]
+    for state in TRACK_STATES:
+        by_n = accuracy_by_n(windows, state)
+        pooled = [right for column in by_n for right in column]
         cells = [f"{np.mean(r):.3f} ({len(r)})" if r else "–" for r in by_n]
         mean = np.mean([np.mean(r) for r in by_n[:4] if r])
-        print(f"| {state} | {len(members)} | {np.mean([w.right for w in members]):.3f} | {' | '.join(cells)} | {mean:.3f} |")
+        print(f"| {state} | {len(pooled)} | {np.mean(pooled):.3f} | {' | '.join(cells)} | {mean:.3f} |")
+
+
+def plot_by_track_state(windows: list[CountedWindow], path: Path) -> None:
+    """Bars of accuracy per N for each track state, with the 0.95 goal drawn across."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    states = ("whole", "part", "shared", "all")
+    labels = ["N = 2", "3", "4", "5", "6+"]
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    width = 0.8 / len(states)
+    for k, state in enumerate(states):
+        by_n = accuracy_by_n(windows, state)
+        heights = [np.mean(r) if r else 0.0 for r in by_n]
+        x = np.arange(len(labels)) + (k - (len(states) - 1) / 2) * width
+        bars = ax.bar(x, heights, width, label=f"{state} ({sum(map(len, by_n))} windows)")
+        for bar, column in zip(bars, by_n):
+            ax.text(bar.get_x() + bar.get_width() / 2, 0.02, str(len(column)), ha="center", va="bottom",
+                    fontsize=6, rotation=90, color="white")
+    ax.axhline(0.95, color="black", linestyle="--", linewidth=0.8)
+    ax.text(len(labels) - 0.45, 0.935, "goal 0.95", fontsize=7, ha="right", va="top")
+    ax.set_xticks(np.arange(len(labels)), labels)
+    ax.set_ylim(0, 1.2)
+    ax.set_yticks(np.arange(0, 1.01, 0.2))
+    ax.set_ylabel("nearest candidate is the carrier")
+    ax.set_title("by what the tracker did to the carrier's id in the window (SIMULATED)", fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", ncol=len(states), frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dataset", type=Path, required=True, help="dataset with test_* (or a_test_*) scene folders")
     parser.add_argument("--results", default="results.jsonl", help="results file name inside each scene")
+    parser.add_argument("--png", type=Path, help="also draw accuracy by track state and N into this PNG")
     args = parser.parse_args()
     scenes = sorted(p for p in args.dataset.glob("*test_*") if (p / args.results).is_file())
     windows = [window for scene in scenes for window in windows_of(scene, args.results)]
@@ -157,6 +199,8 @@ def main() -> None:
     print_breakdown("carrier's phone placement", windows, "placement")
     print_breakdown("carrier's role", windows, "role")
     print_by_track_state(windows)
+    if args.png is not None:
+        plot_by_track_state(windows, args.png)
     wrong = [w for w in windows if not w.right]
     wrong_carrier = np.array([w.carrier_height_px for w in wrong])
     wrong_nearest = np.array([w.nearest_height_px for w in wrong])
