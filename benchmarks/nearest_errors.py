@@ -29,6 +29,7 @@ from vehicle_sdk.matching import Decision
 from vehicle_sdk.results import read_results
 
 HEIGHT_BINS_PX = (0, 40, 60, 90, 140, np.inf)
+SHARE_BINS = (0.0, 0.6, 0.8, 1.01)
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,7 @@ class CountedWindow:
     role: str
     confuser: str
     track_state: str
+    carrier_share: float
     candidates: int
 
 
@@ -64,16 +66,18 @@ def owner(people: list[dict], track: int, first_frame: int, last_frame: int) -> 
     return best
 
 
-def track_state(people: list[dict], carrier: dict, track: int, first_frame: int, last_frame: int) -> str:
-    """What the tracker's id ``track`` held over frames first..last: "whole", "part" or "shared" (module doc)."""
+def track_state(people: list[dict], carrier: dict, track: int, first_frame: int, last_frame: int) -> tuple[str, float]:
+    """What the tracker's id ``track`` held over frames first..last: "whole", "part" or "shared" (module doc),
+    and the carrier's share of the frames the id was reported in."""
     frames: dict[int, int] = defaultdict(int)
     for person in people:
         for span in person["tracks"]:
             if span["id"] == track:
                 frames[person["person"]] += max(0, min(span["last_frame"], last_frame) - max(span["first_frame"], first_frame) + 1)
+    share = frames[carrier["person"]] / max(1, sum(frames.values()))
     if any(count > 0 for person, count in frames.items() if person != carrier["person"]):
-        return "shared"
-    return "whole" if frames[carrier["person"]] >= last_frame - first_frame + 1 else "part"
+        return "shared", share
+    return ("whole" if frames[carrier["person"]] >= last_frame - first_frame + 1 else "part"), share
 
 
 def placement_at(person: dict, t_s: float) -> str:
@@ -114,7 +118,7 @@ def windows_of(scene: Path, results_name: str) -> list[CountedWindow]:
         confuser = "" if right else relation(carrier, owner(people, nearest, *span))
         out.append(CountedWindow(median_height_px(log, carrier_track, *span), median_height_px(log, nearest, *span),
                                  right, placement_at(carrier, middle_s), carrier["role"], confuser,
-                                 track_state(people, carrier, carrier_track, *span), len(result.distances)))
+                                 *track_state(people, carrier, carrier_track, *span), len(result.distances)))
     return out
 
 
@@ -146,6 +150,12 @@ def print_by_track_state(windows: list[CountedWindow]) -> None:
         cells = [f"{np.mean(r):.3f} ({len(r)})" if r else "–" for r in by_n]
         mean = np.mean([np.mean(r) for r in by_n[:4] if r])
         print(f"| {state} | {len(pooled)} | {np.mean(pooled):.3f} | {' | '.join(cells)} | {mean:.3f} |")
+    shared = [w for w in windows if w.track_state == "shared"]
+    print("\n| shared id: the carrier's share of its frames | windows | nearest is the carrier |\n|---|---|---|")
+    for low, high in zip(SHARE_BINS[:-1], SHARE_BINS[1:]):
+        rights = [w.right for w in shared if low <= w.carrier_share < high]
+        if rights:
+            print(f"| {low:.1f}–{min(high, 1.0):.1f} | {len(rights)} | {np.mean(rights):.3f} |")
 
 
 def plot_by_track_state(windows: list[CountedWindow], path: Path) -> None:
