@@ -67,6 +67,7 @@ def test_card_has_what_the_runtime_needs(exported):
     assert card["window"]["imu_samples"] == 3 * windows.frames
     assert card["encoder"]["embedding_shape"] == [windows.frames, 16]
     assert card["encoder"]["alpha"] == 0.5 and card["encoder"]["beta"] == 0.2
+    assert card["encoder"]["imu_magnitudes"] is True
     assert card["matching"]["margin_kappa"] == checkpoint.train.margin_kappa
     assert len(card["normalisation"]["imu"]) == 6
     assert card["normalisation"]["rule"] == checkpoint.normalisation.rule == runtime.NORMALISATION_RULE

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import torch
 
 from training.config import EncoderConfig
@@ -13,7 +15,7 @@ def test_imu_encoder_maps_three_samples_per_frame_to_one_step():
 
 def test_imu_encoder_sees_the_magnitudes_of_acceleration_and_rotation_rate():
     torch.manual_seed(1)
-    encoder = ImuEncoder(SMALL)
+    encoder = ImuEncoder(replace(SMALL, imu_magnitudes=True))
     assert encoder.conv.in_channels == 8
     with torch.no_grad():
         encoder.conv.weight[:, :6] = 0.0  # only |a| and |ω| reach the LSTM
@@ -26,7 +28,7 @@ def test_imu_encoder_sees_the_magnitudes_of_acceleration_and_rotation_rate():
 
 
 def test_the_papers_imu_encoder_takes_the_six_channels_only():
-    paper = ImuEncoder(EncoderConfig(hidden_size=8, imu_conv_channels=4, imu_magnitudes=False))
+    paper = ImuEncoder(SMALL)
     assert paper.conv.in_channels == 6 and paper(torch.randn(2, 90, 6)).shape == (2, 30, 8)
 
 

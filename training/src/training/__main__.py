@@ -65,8 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     training.add_argument("--hidden", type=int, default=encoder.hidden_size, help="LSTM width = embedding size per step")
     training.add_argument("--alpha", type=float, default=encoder.alpha, help="weight of the shoulder branch")
     training.add_argument("--beta", type=float, default=encoder.beta, help="weight of the box-size branch")
-    training.add_argument("--no-imu-magnitudes", action="store_true",
-                          help="the paper's IMU Conv1D over the six channels only, without |a| and |ω|")
+    training.add_argument("--imu-magnitudes", action="store_true",
+                          help="the IMU Conv1D also sees |a| and |ω| (8 channels instead of the paper's 6)")
     training.add_argument("--hard-negatives", action="store_true", help="nearest other person as the negative")
     training.add_argument("--hard-negatives-from", type=int, default=config.hard_negatives_from_epoch, metavar="EPOCH",
                           help="with --hard-negatives: first epoch (1-based) that mines them; random negatives before")
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = commands.run_train(
             paths, args.out, WindowConfig(frames=args.frames),
             EncoderConfig(hidden_size=args.hidden, alpha=args.alpha, beta=args.beta,
-                          imu_magnitudes=not args.no_imu_magnitudes),
+                          imu_magnitudes=args.imu_magnitudes),
             TrainConfig(margin_kappa=args.margin, positive_weight=args.positive_weight, epochs=args.epochs,
                         batch_size=args.batch_size, learning_rate=args.learning_rate, seed=args.seed,
                         threads=args.threads, hard_negatives=args.hard_negatives,

@@ -65,13 +65,15 @@ class EncoderConfig:
         imu_magnitudes: the IMU Conv1D also sees |a| and |ω| of its normalised input (8 channels, not
             the paper's 6). How the phone sits in the hand or pocket is unknown, and the magnitudes are
             the part of the motion that does not depend on it; a Conv1D + ReLU can only approximate them.
+            Off by default: at full size it lost 1.4-1.7 validation points and won 1.6-1.9 on held-out
+            seeds, over two training seeds (docs/training.md).
     """
 
     hidden_size: int = 64
     imu_conv_channels: int = 32
     alpha: float = 0.5
     beta: float = 0.2
-    imu_magnitudes: bool = True
+    imu_magnitudes: bool = False
 
 
 @dataclass(frozen=True)
