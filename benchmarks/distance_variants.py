@@ -91,12 +91,13 @@ def main() -> None:
             rows[f"clock search ±{step} samples ({step / 0.09:.0f} ms)"] = [
                 np.min([embedding_distance(shifted[s][q], embeddings.track[windows.candidate_tracks(q)])
                         for s in range(-step, step + 1, 3)], axis=0) for q in range(windows.sample_count)]
-        for name, rule in STEP_RULES.items():
-            rows[name] = []
-            for q in range(windows.sample_count):
-                tracks = windows.candidate_tracks(q)
-                gaps = ((embeddings.imu[q][None] - embeddings.track[tracks]) ** 2).sum(axis=-1)
-                rows[name].append(rule(gaps, windows.box_size_px[tracks, :, 0] > 0))
+        rows.update({name: [] for name in STEP_RULES})
+        for q in range(windows.sample_count):
+            tracks = windows.candidate_tracks(q)
+            gaps = ((embeddings.imu[q][None] - embeddings.track[tracks]) ** 2).sum(axis=-1)
+            seen = windows.box_size_px[tracks, :, 0] > 0
+            for name, rule in STEP_RULES.items():
+                rows[name].append(rule(gaps, seen))
         for name, distances in rows.items():
             table = score(windows, distances)
             print(f"| {split} | {name} | {table.mean_2_to_5():.3f} | {table.pooled():.3f} |")

@@ -53,27 +53,28 @@ def median_height_px(log: PerceptionLog, track: int, first_frame: int, last_fram
     return float(np.median(heights)) if rows.any() else float("nan")
 
 
-def owner(people: list[dict], track: int, first_frame: int, last_frame: int) -> dict | None:
-    """The simulated person whose span of tracker id ``track`` overlaps frames first..last the most."""
-    best, best_overlap = None, 0
+def frames_by_person(people: list[dict], track: int, first_frame: int, last_frame: int) -> dict[int, int]:
+    """Per simulated person index, how many of frames first..last the tracker reported them under id ``track``."""
+    frames: dict[int, int] = defaultdict(int)
     for person in people:
         for span in person["tracks"]:
-            if span["id"] != track:
-                continue
-            overlap = min(span["last_frame"], last_frame) - max(span["first_frame"], first_frame) + 1
-            if overlap > best_overlap:
-                best, best_overlap = person, overlap
-    return best
+            if span["id"] == track:
+                overlap = min(span["last_frame"], last_frame) - max(span["first_frame"], first_frame) + 1
+                if overlap > 0:
+                    frames[person["person"]] += overlap
+    return frames
+
+
+def owner(people: list[dict], track: int, first_frame: int, last_frame: int) -> dict | None:
+    """The simulated person the tracker reported under id ``track`` in most of frames first..last."""
+    frames = frames_by_person(people, track, first_frame, last_frame)
+    return people[max(frames, key=frames.__getitem__)] if frames else None
 
 
 def track_state(people: list[dict], carrier: dict, track: int, first_frame: int, last_frame: int) -> tuple[str, float]:
     """What the tracker's id ``track`` held over frames first..last: "whole", "part" or "shared" (module doc),
     and the carrier's share of the frames the id was reported in."""
-    frames: dict[int, int] = defaultdict(int)
-    for person in people:
-        for span in person["tracks"]:
-            if span["id"] == track:
-                frames[person["person"]] += max(0, min(span["last_frame"], last_frame) - max(span["first_frame"], first_frame) + 1)
+    frames = frames_by_person(people, track, first_frame, last_frame)
     share = frames[carrier["person"]] / max(1, sum(frames.values()))
     if any(count > 0 for person, count in frames.items() if person != carrier["person"]):
         return "shared", share
@@ -131,12 +132,14 @@ def print_breakdown(title: str, windows: list[CountedWindow], key: str) -> None:
         print(f"| {name} | {len(rights)} | {np.mean(rights):.3f} |")
 
 
-TRACK_STATES = ("whole", "part", "shared", "part or shared", "all")
+TRACK_STATE_ROWS = {"whole": {"whole"}, "part": {"part"}, "shared": {"shared"}, "part or shared": {"part", "shared"},
+                    "all": {"whole", "part", "shared"}}
+"""Rows of the track-state table: their label and the carrier track states they pool."""
 
 
-def accuracy_by_n(windows: list[CountedWindow], state: str) -> list[list[bool]]:
-    """Right/wrong of the windows in ``state`` (a state, "a or b", or "all"), per N = 2, 3, 4, 5, 6+."""
-    members = [w for w in windows if state == "all" or w.track_state in state.split(" or ")]
+def accuracy_by_n(windows: list[CountedWindow], states: set[str]) -> list[list[bool]]:
+    """Right/wrong of the windows whose carrier track state is in ``states``, per N = 2, 3, 4, 5, 6+."""
+    members = [w for w in windows if w.track_state in states]
     return [[w.right for w in members if min(w.candidates, 6) == n] for n in range(2, 7)]
 
 
@@ -144,8 +147,8 @@ def print_by_track_state(windows: list[CountedWindow]) -> None:
     """Accuracy by the carrier's track state, pooled and by candidates (Table II's N, 6+ pooled)."""
     print("\n| carrier's track in the window | windows | nearest is the carrier | N = 2 | 3 | 4 | 5 | 6+ | mean N = 2..5 |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for state in TRACK_STATES:
-        by_n = accuracy_by_n(windows, state)
+    for state, states in TRACK_STATE_ROWS.items():
+        by_n = accuracy_by_n(windows, states)
         pooled = [right for column in by_n for right in column]
         cells = [f"{np.mean(r):.3f} ({len(r)})" if r else "–" for r in by_n]
         mean = np.mean([np.mean(r) for r in by_n[:4] if r])
@@ -170,7 +173,7 @@ def plot_by_track_state(windows: list[CountedWindow], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 3.6))
     width = 0.8 / len(states)
     for k, state in enumerate(states):
-        by_n = accuracy_by_n(windows, state)
+        by_n = accuracy_by_n(windows, TRACK_STATE_ROWS[state])
         heights = [np.mean(r) if r else 0.0 for r in by_n]
         x = np.arange(len(labels)) + (k - (len(states) - 1) / 2) * width
         bars = ax.bar(x, heights, width, label=f"{state} ({sum(map(len, by_n))} windows)")
