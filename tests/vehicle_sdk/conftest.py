@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vehicle_sdk.encoders import CARD_FORMAT, DISTANCE_RULE, NORMALISATION_RULE, VISUAL_REDUCTION, write_card
+from vehicle_sdk.encoders import ALL_STEPS_DISTANCE, CARD_FORMAT, NORMALISATION_RULE, VISUAL_REDUCTION, write_card
 
 HIDDEN = 4
 
@@ -69,7 +69,7 @@ def make_card(paths: dict[str, Path]) -> dict:
         "normalisation": {"rule": NORMALISATION_RULE, "imu": [2.0] * 6, "flow_px": [1.0, 0.5],
                           "shoulders_px": [10.0] * 4, "box_size_px": [100.0, 40.0]},
         "encoder": {"hidden_size": HIDDEN, "embedding_shape": [150, HIDDEN], "alpha": 0.5, "beta": 0.2},
-        "matching": {"distance": DISTANCE_RULE, "visual_reduction": VISUAL_REDUCTION, "margin_kappa": 1.0},
+        "matching": {"distance": ALL_STEPS_DISTANCE, "visual_reduction": VISUAL_REDUCTION, "margin_kappa": 1.0},
         "training": {"data": "none: a test fixture", "simulated": True, "commit": "test"},
         "accuracy": {"fp32": {}, "int8": {}},
     }

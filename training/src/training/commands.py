@@ -136,7 +136,7 @@ def run_evaluate(
         orientation = _orientation_baseline(paths, train_windows, baseline_epochs, progress)
         rows[orientation_cnn.LABEL] = score(test_windows, orientation.distances(test_windows))
     rows["ours (torch fp32)"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, test_windows,
-                                               checkpoint.normalisation)
+                                               checkpoint.normalisation, checkpoint.distance_rule)
     counts = data["test"][1]
     text = (
         f"### Table II layout (SIMULATED test split: {len(scene_split(paths.recordings)['test'])} scenes, "
@@ -197,7 +197,8 @@ def _ablation(paths: DataPaths, checkpoint: Checkpoint, ablation: str, epochs: i
         result = train(data["train"][0], data["val"][0], out_dir, window, checkpoint.encoder, config,
                        AugmentConfig(), {"cutoff_hz": cutoff}, progress)
         trained = Checkpoint.load(result.checkpoint)
-        rows[name] = evaluate_torch(trained.imu_encoder, trained.visual_encoder, data["test"][0], trained.normalisation)
+        rows[name] = evaluate_torch(trained.imu_encoder, trained.visual_encoder, data["test"][0], trained.normalisation,
+                                    trained.distance_rule)
     return rows
 
 

@@ -15,11 +15,14 @@ from typing import Iterator, Protocol
 import numpy as np
 import torch
 
-from vehicle_sdk.encoders import OnnxEncoders, embedding_distance
+from vehicle_sdk.encoders import ALL_STEPS_DISTANCE, IN_VIEW_DISTANCE, OnnxEncoders, embedding_distance, in_view_steps
 
 from training.models import ImuEncoder, VisualEncoder
 from training.normalisation import Normalisation
 from training.windows import WindowSet
+
+# TrainConfig.distance's names for the vehicle SDK's distance rules.
+DISTANCE_RULES_BY_NAME = {"all-steps": ALL_STEPS_DISTANCE, "in-view": IN_VIEW_DISTANCE}
 
 
 class Encoders(Protocol):
@@ -109,9 +112,15 @@ def embed_windows(
     return WindowEmbeddings(imu=imu, track=(sums / counts).astype(np.float32))
 
 
-def candidate_distances(windows: WindowSet, embeddings: WindowEmbeddings) -> list[np.ndarray]:
-    """Per sample, the distance from its IMU embedding to each candidate's embedding, [N] each."""
-    return [
-        embedding_distance(embeddings.imu[q], embeddings.track[windows.candidate_tracks(q)])
-        for q in range(windows.sample_count)
-    ]
+def candidate_distances(windows: WindowSet, embeddings: WindowEmbeddings,
+                        rule: str = ALL_STEPS_DISTANCE) -> list[np.ndarray]:
+    """Per sample, the distance from its IMU embedding to each candidate's embedding under ``rule`` (one of
+    :data:`vehicle_sdk.encoders.DISTANCE_RULES`), [N] each."""
+    if rule not in DISTANCE_RULES_BY_NAME.values():
+        raise ValueError(f"unknown distance rule {rule!r}")
+    distances = []
+    for q in range(windows.sample_count):
+        tracks = windows.candidate_tracks(q)
+        in_view = in_view_steps(windows.box_size_px[tracks]) if rule == IN_VIEW_DISTANCE else None
+        distances.append(embedding_distance(embeddings.imu[q], embeddings.track[tracks], in_view))
+    return distances

@@ -124,7 +124,7 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
             "imu_magnitudes": checkpoint.encoder.imu_magnitudes,
         },
         "matching": {
-            "distance": runtime.DISTANCE_RULE,
+            "distance": checkpoint.distance_rule,
             "visual_reduction": runtime.VISUAL_REDUCTION,
             "margin_kappa": checkpoint.train.margin_kappa,
         },
@@ -143,7 +143,7 @@ def measure(paths: dict[str, Path], checkpoint: Checkpoint, windows: WindowSet) 
     }
     for name, encoders in backends.items():
         embeddings = embed_windows(encoders, windows, checkpoint.normalisation)
-        results[name] = score(windows, candidate_distances(windows, embeddings)).to_json()
+        results[name] = score(windows, candidate_distances(windows, embeddings, checkpoint.distance_rule)).to_json()
     return results
 
 

@@ -25,6 +25,8 @@ def triplet_with_positive_l2(
     negative: torch.Tensor,
     margin_kappa: float,
     positive_weight: float,
+    positive_in_view: torch.Tensor | None = None,
+    negative_in_view: torch.Tensor | None = None,
 ) -> LossTerms:
     """mean(max(d(imu, pos) − d(imu, neg) + κ, 0)) + w · mean(d(imu, pos)).
 
@@ -34,9 +36,11 @@ def triplet_with_positive_l2(
         negative: visual embeddings of one superpixel of another person in the same window, [B, T, H].
         margin_kappa: the margin κ (embedding distance units, see :func:`embedding_distance`).
         positive_weight: weight w of the positive-pair L2 term.
+        positive_in_view, negative_in_view: bool [B, T], the in-view distance rule's steps of each side
+            (:func:`embedding_distance`); None for every step.
     """
-    return _hinge_with_positive(embedding_distance(imu, positive), embedding_distance(imu, negative), margin_kappa,
-                                positive_weight)
+    return _hinge_with_positive(embedding_distance(imu, positive, positive_in_view),
+                                embedding_distance(imu, negative, negative_in_view), margin_kappa, positive_weight)
 
 
 def window_triplet_with_positive_l2(
@@ -48,6 +52,7 @@ def window_triplet_with_positive_l2(
     margin_kappa: float,
     positive_weight: float,
     softmin_temperature: float,
+    candidates_in_view: torch.Tensor | None = None,
 ) -> LossTerms:
     """The triplet loss against every other person in the window at once.
 
@@ -66,9 +71,14 @@ def window_triplet_with_positive_l2(
         margin_kappa: the margin κ (embedding distance units).
         positive_weight: weight w of the positive-pair L2 term.
         softmin_temperature: τ, in embedding distance units (> 0).
+        candidates_in_view: bool [C, T], the in-view distance rule's steps of each candidate
+            (:func:`embedding_distance`); None for every step.
     """
-    d_pos = embedding_distance(imu, candidates[target_candidate])
-    d_neg = embedding_distance(imu[pair_sample], candidates[pair_candidate])
+    def in_view(rows: torch.Tensor) -> torch.Tensor | None:
+        return None if candidates_in_view is None else candidates_in_view[rows]
+
+    d_pos = embedding_distance(imu, candidates[target_candidate], in_view(target_candidate))
+    d_neg = embedding_distance(imu[pair_sample], candidates[pair_candidate], in_view(pair_candidate))
     samples = imu.shape[0]
     nearest = torch.full((samples,), float("inf"), dtype=d_neg.dtype).scatter_reduce(
         0, pair_sample, d_neg.detach(), reduce="amin")

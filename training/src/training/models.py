@@ -61,12 +61,19 @@ class VisualEncoder(nn.Module):
         return of + self.alpha * pose + self.beta * box
 
 
-def embedding_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+def embedding_distance(a: torch.Tensor, b: torch.Tensor, in_view: torch.Tensor | None = None) -> torch.Tensor:
     """Distance between embeddings [..., T, H]: the root mean over steps of the squared L2 gap.
 
     The model card's distance rule, differentiable for the loss; the vehicle (and evaluation) use
     its numpy twin :func:`vehicle_sdk.encoders.embedding_distance`, and a test holds them equal.
     The mean over steps (rather than a sum) keeps the margin κ meaningful across window lengths.
-    Returns [...].
+    With ``in_view`` (bool [..., T], the visual side's box height above zero) the mean runs over
+    those steps only (every step where there is none), so steps where a candidate is out of view
+    neither count for nor against it. Returns [...].
     """
-    return torch.sqrt(((a - b) ** 2).sum(dim=-1).mean(dim=-1) + 1e-12)
+    squares = ((a - b) ** 2).sum(dim=-1)
+    if in_view is None:
+        return torch.sqrt(squares.mean(dim=-1) + 1e-12)
+    steps = in_view | ~in_view.any(dim=-1, keepdim=True)
+    weights = steps.to(squares.dtype)
+    return torch.sqrt((squares * weights).sum(dim=-1) / weights.sum(dim=-1) + 1e-12)

@@ -16,9 +16,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from vehicle_sdk.encoders import ALL_STEPS_DISTANCE
+
 from training.augment import AugmentConfig
 from training.config import EncoderConfig, TrainConfig, WindowConfig
-from training.embedding import TorchEncoders, candidate_distances, embed_windows
+from training.embedding import DISTANCE_RULES_BY_NAME, TorchEncoders, candidate_distances, embed_windows
 from training.evaluation import AccuracyTable, score
 from training.losses import LossTerms, triplet_with_positive_l2, window_triplet_with_positive_l2
 from training.models import ImuEncoder, VisualEncoder
@@ -100,21 +102,28 @@ class Checkpoint:
             extra=data["extra"],
         )
 
+    @property
+    def distance_rule(self) -> str:
+        """The distance rule the encoders were trained with (one of :data:`vehicle_sdk.encoders.DISTANCE_RULES`)."""
+        return DISTANCE_RULES_BY_NAME[self.train.distance]
+
 
 def evaluate_torch(
-    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation
+    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation,
+    distance_rule: str = ALL_STEPS_DISTANCE,
 ) -> AccuracyTable:
-    """Accuracy table of the torch encoders on a window set."""
+    """Accuracy table of the torch encoders on a window set, distances under ``distance_rule``."""
     embeddings = embed_windows(TorchEncoders(imu_encoder, visual_encoder), windows, normalisation)
-    return score(windows, candidate_distances(windows, embeddings))
+    return score(windows, candidate_distances(windows, embeddings, distance_rule))
 
 
 def _hard_negative_picker(
-    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation
+    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation,
+    distance_rule: str,
 ) -> Callable[[np.ndarray], np.ndarray]:
     """Nearest non-target candidate per sample, from embeddings frozen at the start of the epoch."""
     embeddings = embed_windows(TorchEncoders(imu_encoder, visual_encoder), windows, normalisation)
-    distances = candidate_distances(windows, embeddings)
+    distances = candidate_distances(windows, embeddings, distance_rule)
     nearest = np.full(windows.sample_count, -1, dtype=np.int64)
     for q, d in enumerate(distances):
         candidates = windows.candidate_tracks(q)
@@ -145,14 +154,17 @@ def train(
 
     Raises:
         ValueError: when the training windows hold no sample that can form a triplet, or when
-            ``config`` asks for hard negatives with window negatives or names unknown negatives or an
-            unknown normalisation.
+            ``config`` asks for hard negatives with window negatives or names unknown negatives, an
+            unknown normalisation or an unknown distance.
     """
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     out_dir.mkdir(parents=True, exist_ok=True)
     if config.normalisation not in RULES_BY_NAME:
         raise ValueError(f"normalisation must be one of {sorted(RULES_BY_NAME)}, not {config.normalisation!r}")
+    if config.distance not in DISTANCE_RULES_BY_NAME:
+        raise ValueError(f"distance must be one of {sorted(DISTANCE_RULES_BY_NAME)}, not {config.distance!r}")
+    distance_rule = DISTANCE_RULES_BY_NAME[config.distance]
     normalisation = Normalisation.fit(train_windows, RULES_BY_NAME[config.normalisation])
     imu_encoder = ImuEncoder(encoder, window.imu_samples_per_frame)
     visual_encoder = VisualEncoder(encoder)
@@ -174,7 +186,8 @@ def train(
         imu_encoder.train()
         visual_encoder.train()
         if isinstance(sampler, TripletSampler) and config.hard_negatives and epoch + 1 >= config.hard_negatives_from_epoch:
-            sampler.nearest_negative = _hard_negative_picker(imu_encoder, visual_encoder, train_windows, normalisation)
+            sampler.nearest_negative = _hard_negative_picker(imu_encoder, visual_encoder, train_windows, normalisation,
+                                                              distance_rule)
         sums = np.zeros(4)
         batches = 0
         bar = tqdm(sampler.epoch(config.batch_size), total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}",
@@ -189,7 +202,7 @@ def train(
             sums += [terms.total.item(), terms.triplet.item(), terms.positive.item(), terms.active_fraction.item()]
             batches += 1
             bar.set_postfix(loss=f"{sums[0] / batches:.3f}")
-        table = evaluate_torch(imu_encoder, visual_encoder, val_windows, normalisation)
+        table = evaluate_torch(imu_encoder, visual_encoder, val_windows, normalisation, distance_rule)
         means = sums / max(batches, 1)
         record = EpochRecord(epoch + 1, *map(float, means), table.pooled(), table.mean_2_to_5(), time.monotonic() - epoch_started)
         history.append(record)
@@ -220,12 +233,18 @@ def _sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentC
 
 def _batch_loss(batch: TripletBatch | WindowBatch, imu_encoder: ImuEncoder, visual_encoder: VisualEncoder,
                 config: TrainConfig) -> LossTerms:
+    def in_view(box_size: torch.Tensor) -> torch.Tensor | None:
+        """The in-view rule's steps of normalised box sizes [B, T, 2] (zero where out of view), or None."""
+        return box_size[..., 0] > 0 if config.distance == "in-view" else None
+
     if isinstance(batch, WindowBatch):
         return window_triplet_with_positive_l2(
             imu_encoder(batch.imu), visual_encoder(*batch.candidates), batch.pair_sample, batch.pair_candidate,
-            batch.target_candidate, config.margin_kappa, config.positive_weight, config.softmin_temperature)
+            batch.target_candidate, config.margin_kappa, config.positive_weight, config.softmin_temperature,
+            in_view(batch.candidates[2]))
     return triplet_with_positive_l2(imu_encoder(batch.imu), visual_encoder(*batch.positive),
-                                    visual_encoder(*batch.negative), config.margin_kappa, config.positive_weight)
+                                    visual_encoder(*batch.negative), config.margin_kappa, config.positive_weight,
+                                    in_view(batch.positive[2]), in_view(batch.negative[2]))
 
 
 def _fmt(value: float | None) -> str:

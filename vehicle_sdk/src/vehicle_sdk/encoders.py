@@ -7,7 +7,8 @@ divisors and the distance rule. Nothing here imports torch.
     IMU window [450, 6] (m/s², rad/s)      ──/ divisors ──► imu_encoder    ──► [T, H]
     track: v [K, T, 2], k [T, 4], b [T, 2] ──the card's rule (vehicle_sdk.normalisation)──► visual_encoder
                                            ──► [K, T, H] ─mean over K─► [T, H]
-    distance = sqrt(mean_t sum_h (imu[t, h] − visual[t, h])²)
+    distance = sqrt(mean_t sum_h (imu[t, h] − visual[t, h])²), t over every step or, under the card's
+               in-view rule, over the steps where the candidate's box height is above zero
 """
 
 from __future__ import annotations
@@ -39,7 +40,11 @@ REQUIRED: dict[str, tuple[str, ...]] = {
     "accuracy": ("fp32", "int8"),
 }
 
-DISTANCE_RULE = "sqrt(mean over steps t of sum over h of (imu[t, h] - visual[t, h])**2)"
+ALL_STEPS_DISTANCE = "sqrt(mean over steps t of sum over h of (imu[t, h] - visual[t, h])**2)"
+IN_VIEW_DISTANCE = ("sqrt(mean over the steps t where the candidate's box height is above 0 (every step when it is "
+                    "at none) of sum over h of (imu[t, h] - visual[t, h])**2)")
+# The rules this runtime computes; the card names the one its encoders were trained with.
+DISTANCE_RULES = (IN_VIEW_DISTANCE, ALL_STEPS_DISTANCE)
 VISUAL_REDUCTION = "mean of the visual embeddings [T, H] over the candidate's superpixels, then the distance"
 # What a new export writes; cards naming any of NORMALISATION_RULES load.
 NORMALISATION_RULE = BODY_HEIGHT_RULE
@@ -76,7 +81,7 @@ def validate_card(card: dict) -> None:
         for key in keys:
             if key not in holder:
                 raise ModelCardError(f"missing {section + '.' if section else ''}{key}")
-    if card["matching"]["distance"] != DISTANCE_RULE or card["matching"]["visual_reduction"] != VISUAL_REDUCTION:
+    if card["matching"]["distance"] not in DISTANCE_RULES or card["matching"]["visual_reduction"] != VISUAL_REDUCTION:
         raise ModelCardError("the card's distance rule or visual reduction is not the one this runtime computes")
     if card["normalisation"]["rule"] not in NORMALISATION_RULES:
         raise ModelCardError("the card's normalisation rule is not one this runtime applies")
@@ -131,10 +136,29 @@ class InputScales:
                              self.box_size_px)
 
 
-def embedding_distance(imu_embedding: np.ndarray, visual_embeddings: np.ndarray) -> np.ndarray:
-    """The card's distance: ``imu_embedding`` [T, H] against ``visual_embeddings`` [..., T, H] → [...]."""
+def in_view_steps(box_size_px: np.ndarray) -> np.ndarray:
+    """Steps where a candidate is in view: box (height, width) [..., T, 2] → bool [..., T], height above 0.
+
+    The feature contract writes a zero box where a track was not seen, so this is the in-view rule's mask.
+    """
+    return np.asarray(box_size_px)[..., 0] > 0
+
+
+def embedding_distance(imu_embedding: np.ndarray, visual_embeddings: np.ndarray,
+                       in_view: np.ndarray | None = None) -> np.ndarray:
+    """The card's distance: ``imu_embedding`` [T, H] against ``visual_embeddings`` [..., T, H] → [...].
+
+    With ``in_view`` (bool [..., T], :func:`in_view_steps`) the mean runs over each candidate's in-view
+    steps (:data:`IN_VIEW_DISTANCE`; every step for a candidate in view at none), else over every step
+    (:data:`ALL_STEPS_DISTANCE`).
+    """
     gap = visual_embeddings.astype(np.float64) - imu_embedding.astype(np.float64)
-    return np.sqrt((gap**2).sum(axis=-1).mean(axis=-1) + 1e-12)
+    squares = (gap**2).sum(axis=-1)
+    if in_view is None:
+        return np.sqrt(squares.mean(axis=-1) + 1e-12)
+    steps = np.asarray(in_view, bool)
+    steps = np.where(steps.any(axis=-1, keepdims=True), steps, True)
+    return np.sqrt((squares * steps).sum(axis=-1) / steps.sum(axis=-1) + 1e-12)
 
 
 def _sha256(path: Path) -> str:
@@ -176,6 +200,7 @@ class Encoders:
         self.precision = precision
         self.folder = folder
         self.scales = InputScales.from_card(card)
+        self.in_view_distance = card["matching"]["distance"] == IN_VIEW_DISTANCE
         self.window_frames = int(card["window"]["frames"])
         self.imu_samples = int(card["window"]["imu_samples"])
 
@@ -240,7 +265,8 @@ class Encoders:
         usable = [t for t in tracks if len(t.v)]
         if not usable:
             return {}
-        values = embedding_distance(self.embed_imu(imu), self.embed_tracks(usable))
+        in_view = in_view_steps(np.stack([t.b for t in usable])) if self.in_view_distance else None
+        values = embedding_distance(self.embed_imu(imu), self.embed_tracks(usable), in_view)
         return {t.track_id: float(d) for t, d in zip(usable, values)}
 
     def describe(self) -> str:
