@@ -9,9 +9,9 @@ On the validation and test splits, with the checkpoint's torch encoders (no retr
    against the mean, median, root-mean-square or minimum of the per-superpixel distances;
 2. searching the clock: the IMU window taken up to k samples (at 90 Hz) earlier or later, and each candidate's
    smallest distance over the shifts, against no search;
-3. weighting the steps of the window (the shipped rule is the root of the mean squared gap over every step):
-   only the steps from the 30th on (the LSTMs have seen a second), only the frames the candidate is in view
-   (the rest are zero padding), the mean with the worst 10 % of steps left out (an identity swap spoils a
+3. weighting the steps of the window: the card's two rules (the root of the mean squared gap over every step,
+   or over the frames the candidate is in view, the rest being zero padding), only the steps from the 30th on
+   (the LSTMs have seen a second), the mean with the worst 10 % of steps left out (an identity swap spoils a
    stretch of steps), and a vote (the candidate nearest at the most steps).
 
 Accuracy is DESIGN.md's nearest-candidate rule, mean over N = 2..5 and pooled over N ≥ 2. SIMULATED.
@@ -27,7 +27,8 @@ import numpy as np
 import torch
 
 from training.commands import DataPaths, load_splits
-from training.embedding import TorchEncoders, embed_imu, embed_superpixels, embed_windows
+from training.embedding import (DISTANCE_RULES_BY_NAME, TorchEncoders, candidate_distances, embed_imu,
+                                embed_superpixels, embed_windows)
 from training.evaluation import score
 from training.train import Checkpoint
 from vehicle_sdk.encoders import embedding_distance
@@ -43,20 +44,19 @@ LATE_FROM_STEP = 30
 TRIMMED_SHARE = 0.1
 
 
-def _vote(gaps: np.ndarray, seen: np.ndarray) -> np.ndarray:
+def _vote(gaps: np.ndarray) -> np.ndarray:
     """Minus the steps at which each candidate is nearest; ties broken by the mean gap."""
     wins = np.bincount(np.argmin(gaps, axis=0), minlength=gaps.shape[0])
     return -wins + 1e-6 * gaps.mean(axis=1)
 
 
-STEP_RULES: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
-    f"steps from {LATE_FROM_STEP} on": lambda gaps, seen: gaps[:, LATE_FROM_STEP:].mean(axis=1),
-    "frames in view only": lambda gaps, seen: (gaps * seen).sum(axis=1) / np.maximum(seen.sum(axis=1), 1),
-    f"worst {TRIMMED_SHARE:.0%} of steps left out": lambda gaps, seen: np.sort(gaps, axis=1)[
+STEP_RULES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    f"steps from {LATE_FROM_STEP} on": lambda gaps: gaps[:, LATE_FROM_STEP:].mean(axis=1),
+    f"worst {TRIMMED_SHARE:.0%} of steps left out": lambda gaps: np.sort(gaps, axis=1)[
         :, : int(round(gaps.shape[1] * (1 - TRIMMED_SHARE)))].mean(axis=1),
     "vote over steps": _vote,
 }
-"""Per candidate from its squared gaps [N, T] and in-view mask [N, T]: a score, lower is nearer, [N]."""
+"""Per candidate from its squared gaps [N, T]: a score, lower is nearer, [N]."""
 
 
 def main() -> None:
@@ -76,9 +76,9 @@ def main() -> None:
         windows = data[split][0]
         embeddings = embed_windows(encoders, windows, checkpoint.normalisation)
         superpixels = embed_superpixels(encoders, windows, checkpoint.normalisation)
-        rows: dict[str, list[np.ndarray]] = {"mean embedding, then distance (shipped)": [
-            embedding_distance(embeddings.imu[q], embeddings.track[windows.candidate_tracks(q)])
-            for q in range(windows.sample_count)]}
+        rows: dict[str, list[np.ndarray]] = {
+            f"mean embedding, then distance, {name}" + (" (the checkpoint's rule)" if rule == checkpoint.distance_rule else ""):
+            candidate_distances(windows, embeddings, rule) for name, rule in DISTANCE_RULES_BY_NAME.items()}
         for name, pool in POOLING.items():
             rows[name] = [np.array([pool(embedding_distance(embeddings.imu[q], superpixels[windows.superpixel_track == t]))
                                     for t in windows.candidate_tracks(q)]) for q in range(windows.sample_count)]
@@ -95,9 +95,8 @@ def main() -> None:
         for q in range(windows.sample_count):
             tracks = windows.candidate_tracks(q)
             gaps = ((embeddings.imu[q][None] - embeddings.track[tracks]) ** 2).sum(axis=-1)
-            seen = windows.box_size_px[tracks, :, 0] > 0
             for name, rule in STEP_RULES.items():
-                rows[name].append(rule(gaps, seen))
+                rows[name].append(rule(gaps))
         for name, distances in rows.items():
             table = score(windows, distances)
             print(f"| {split} | {name} | {table.mean_2_to_5():.3f} | {table.pooled():.3f} |")

@@ -56,7 +56,7 @@ def test_int8_accuracy_within_one_point_of_fp32(exported):
     tables = {}
     for precision, (imu_name, visual_name) in {"fp32": (IMU_FP32, VISUAL_FP32), "int8": (IMU_INT8, VISUAL_INT8)}.items():
         embeddings = embed_windows(OnnxEncoders(folder / imu_name, folder / visual_name), windows, checkpoint.normalisation)
-        tables[precision] = score(windows, candidate_distances(windows, embeddings))
+        tables[precision] = score(windows, candidate_distances(windows, embeddings, checkpoint.distance_rule))
     assert abs(tables["int8"].pooled() - tables["fp32"].pooled()) <= 0.01
     assert card["accuracy"]["int8"]["pooled"] == pytest.approx(tables["int8"].pooled())
 
@@ -69,6 +69,7 @@ def test_card_has_what_the_runtime_needs(exported):
     assert card["encoder"]["alpha"] == 0.5 and card["encoder"]["beta"] == 0.2
     assert card["encoder"]["imu_magnitudes"] is True
     assert card["matching"]["margin_kappa"] == checkpoint.train.margin_kappa
+    assert card["matching"]["distance"] == runtime.IN_VIEW_DISTANCE
     assert len(card["normalisation"]["imu"]) == 6
     assert card["normalisation"]["rule"] == checkpoint.normalisation.rule == runtime.NORMALISATION_RULE
     for name in (IMU_FP32, IMU_INT8, VISUAL_FP32, VISUAL_INT8):

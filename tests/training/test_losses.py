@@ -71,3 +71,18 @@ def test_window_loss_keeps_samples_apart():
                                             torch.tensor([0, 2]), 1.0, 0.0, 0.5)
     torch.testing.assert_close(terms.triplet, torch.tensor(0.25))
     torch.testing.assert_close(terms.active_fraction, torch.tensor(0.5))
+
+
+def test_both_losses_leave_out_the_steps_a_candidate_is_out_of_view():
+    imu = torch.zeros(1, 5, 2)
+    positive = _embedding(0.5).clone()
+    positive[:, 3:] = 9.0  # after the positive left the view
+    steps = torch.tensor([[True, True, True, False, False]])
+    everywhere = torch.ones(1, 5, dtype=torch.bool)
+    one = triplet_with_positive_l2(imu, positive, _embedding(3.0), 1.0, 0.0, steps, everywhere)
+    assert one.triplet.item() == 0.0
+    assert triplet_with_positive_l2(imu, positive, _embedding(3.0), 1.0, 0.0).triplet.item() > 0.0
+    window = window_triplet_with_positive_l2(imu, torch.cat([positive, _embedding(3.0)]), torch.tensor([0]),
+                                             torch.tensor([1]), torch.tensor([0]), 1.0, 0.0, 0.5,
+                                             torch.cat([steps, everywhere]))
+    assert window.triplet.item() == 0.0

@@ -59,12 +59,27 @@ def test_distance_is_rms_over_steps():
     torch.testing.assert_close(embedding_distance(a, b), torch.tensor([2.0**0.5]))
 
 
+def test_the_in_view_distance_leaves_out_the_steps_out_of_view():
+    a = torch.zeros(2, 4, 3)
+    b = torch.zeros(2, 4, 3)
+    b[:, :2, 0] = 1.0
+    b[:, 2:, 0] = 5.0
+    in_view = torch.tensor([[True, True, False, False], [False, False, False, False]])
+    # The first candidate is scored on its two in-view steps; one never in view falls back to every step.
+    torch.testing.assert_close(embedding_distance(a, b, in_view), torch.tensor([1.0, 13.0**0.5]))
+
+
 def test_the_loss_distance_is_the_vehicle_runtime_distance():
     import numpy as np
     from vehicle_sdk.encoders import embedding_distance as runtime_distance
 
     rng = np.random.default_rng(0)
     imu, visual = rng.normal(size=(30, 8)).astype(np.float32), rng.normal(size=(4, 30, 8)).astype(np.float32)
-    np.testing.assert_allclose(
-        embedding_distance(torch.from_numpy(imu)[None], torch.from_numpy(visual)).numpy(), runtime_distance(imu, visual), rtol=1e-5
-    )
+    in_view = rng.random((4, 30)) > 0.3
+    in_view[3] = False
+    for steps in (None, in_view):
+        torch_steps = None if steps is None else torch.from_numpy(steps)
+        np.testing.assert_allclose(
+            embedding_distance(torch.from_numpy(imu)[None], torch.from_numpy(visual), torch_steps).numpy(),
+            runtime_distance(imu, visual, steps), rtol=1e-5,
+        )

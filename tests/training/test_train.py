@@ -105,3 +105,16 @@ def test_contradictory_negative_settings_are_a_clear_error(make_window, tiny, tm
     windows = WindowSet.from_windows([make_window(rng, 3) for _ in range(2)], tiny)
     with pytest.raises(ValueError, match="negatives"):
         train(windows, windows, tmp_path, tiny, config=TrainConfig(threads=1, **config), progress=False)
+
+
+def test_the_distance_rule_is_checked_and_kept_in_the_checkpoint(make_window, tiny, tmp_path, trained):
+    import numpy as np
+
+    from training.config import TrainConfig
+    from training.windows import WindowSet
+    from vehicle_sdk.encoders import IN_VIEW_DISTANCE
+
+    assert Checkpoint.load(trained[0].checkpoint).distance_rule == IN_VIEW_DISTANCE
+    windows = WindowSet.from_windows([make_window(np.random.default_rng(0), 3) for _ in range(2)], tiny)
+    with pytest.raises(ValueError, match="distance"):
+        train(windows, windows, tmp_path, tiny, config=TrainConfig(threads=1, distance="cosine"), progress=False)

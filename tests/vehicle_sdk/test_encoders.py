@@ -5,7 +5,8 @@ import onnx
 import pytest
 from onnx import numpy_helper
 
-from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError, embedding_distance, read_card
+from vehicle_sdk.encoders import (IN_VIEW_DISTANCE, Encoders, ModelCardError, ModelsMissingError, embedding_distance,
+                                  in_view_steps, read_card)
 from vehicle_sdk.features import TrackWindow
 from vehicle_sdk.normalisation import PIXEL_RULE
 
@@ -64,6 +65,20 @@ def test_distances_follow_the_card_rule_and_skip_tracks_without_superpixels(tiny
     gap = encoders.embed_imu(imu) - embedded
     assert distances[1] == pytest.approx(np.sqrt((gap**2).sum(-1).mean()), rel=1e-5)
     assert encoders.distances(imu, [tracks[1]]) == {}
+
+
+def test_an_in_view_card_scores_each_track_on_the_steps_it_is_in_view(tiny_models):
+    card = json.loads((tiny_models / "model_card.json").read_text())
+    card["matching"]["distance"] = IN_VIEW_DISTANCE
+    (tiny_models / "model_card.json").write_text(json.dumps(card))
+    encoders = Encoders.load(tiny_models)
+    rng = np.random.default_rng(4)
+    imu = rng.normal(size=(450, 6)).astype(np.float32)
+    track = _track(1, 2, rng)
+    track.b[100:] = 0.0  # left the view at frame 100: the feature contract's zeros
+    gap = encoders.embed_imu(imu) - encoders.embed_tracks([track])[0]
+    assert encoders.distances(imu, [track])[1] == pytest.approx(np.sqrt((gap[:100] ** 2).sum(-1).mean()), rel=1e-5)
+    np.testing.assert_array_equal(in_view_steps(track.b), np.arange(150) < 100)
 
 
 def test_embedding_distance_broadcasts_over_candidates():
