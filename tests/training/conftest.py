@@ -182,9 +182,8 @@ def trained(tmp_path_factory):
 
     result = train(
         windows(200, 0), windows(40, 1), tmp_path_factory.mktemp("train"), TINY,
-        # The options off by default, so that export and parity cover them.
-        EncoderConfig(hidden_size=16, imu_conv_channels=8, imu_magnitudes=True),
-        TrainConfig(epochs=25, batch_size=32, learning_rate=1e-2, threads=1, distance="in-view"),
+        EncoderConfig(hidden_size=16, imu_conv_channels=8, imu_magnitudes=True),  # so export and parity cover them
+        TrainConfig(epochs=25, batch_size=32, learning_rate=1e-2, threads=1),
         progress=False,
     )
     return result, windows(60, 2)

@@ -79,8 +79,8 @@ def _parser() -> argparse.ArgumentParser:
                           help="with --negatives window: temperature of the soft minimum over negatives")
     training.add_argument("--normalisation", choices=["body-height", "pixels"], default=config.normalisation,
                           help="flow and shoulders in box heights (scale-free) or in pixels, before the per-channel divisors")
-    training.add_argument("--distance", choices=["all-steps", "in-view"], default=config.distance,
-                          help="the distance's mean over every step (the paper) or over the steps the candidate is in view")
+    training.add_argument("--distance", choices=["in-view", "all-steps"], default=config.distance,
+                          help="the distance's mean over the steps the candidate is in view, or over every step (the paper)")
     training.add_argument("--no-augment", action="store_true", help="train without any augmentation")
     training.add_argument("--cutoff-hz", type=float, default=None, help="phone low-pass cut-off (default the phone SDK's)")
     training.add_argument("--threads", type=int, default=config.threads, help="torch CPU threads (shared machine: 1-2)")

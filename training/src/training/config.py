@@ -102,10 +102,11 @@ class TrainConfig:
         normalisation: ``"body-height"``, flow and shoulder offsets divided by the box height of their
             frame before the divisors, or ``"pixels"`` (the first models); see
             :mod:`vehicle_sdk.normalisation`.
-        distance: ``"all-steps"``, the distance's mean over every step of the window (the paper), or
-            ``"in-view"``, over the steps where the candidate's box height is above zero, so that the
-            steps before a track starts or after it ends count neither for nor against it
-            (:func:`training.models.embedding_distance`; the card names the rule for the runtime).
+        distance: ``"in-view"``, the distance's mean over the steps where the candidate's box height
+            is above zero, so that the steps before a track starts or after it ends count neither for
+            nor against it (the committed models, run-n), or ``"all-steps"``, over every step of the
+            window (the paper); :func:`training.models.embedding_distance`; the card names the rule
+            for the runtime.
     """
 
     margin_kappa: float = 1.0
@@ -121,4 +122,4 @@ class TrainConfig:
     negatives: str = "one"
     softmin_temperature: float = 0.5
     normalisation: str = "body-height"
-    distance: str = "all-steps"
+    distance: str = "in-view"
