@@ -14,7 +14,8 @@ On the validation and test splits, with the checkpoint's torch encoders (no retr
    (the LSTMs have seen a second), the mean with the worst 10 % of steps left out (an identity swap spoils a
    stretch of steps), and a vote (the candidate nearest at the most steps).
 
-Accuracy is DESIGN.md's nearest-candidate rule, mean over N = 2..5 and pooled over N ≥ 2. SIMULATED.
+Rows 1 and 2 and the step weightings of 3 other than the card's rules average over every step, as the
+models they were tried on (run-f, run-i) were trained to. Accuracy is DESIGN.md's nearest-candidate rule, mean over N = 2..5 and pooled over N ≥ 2. SIMULATED.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from vehicle_sdk.encoders import ALL_STEPS_DISTANCE
+from vehicle_sdk.encoders import ALL_STEPS_DISTANCE, in_view_steps
 
 from training.augment import AugmentConfig
 from training.config import EncoderConfig, TrainConfig, WindowConfig
@@ -234,8 +234,11 @@ def _sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentC
 def _batch_loss(batch: TripletBatch | WindowBatch, imu_encoder: ImuEncoder, visual_encoder: VisualEncoder,
                 config: TrainConfig) -> LossTerms:
     def in_view(box_size: torch.Tensor) -> torch.Tensor | None:
-        """The in-view rule's steps of normalised box sizes [B, T, 2] (zero where out of view), or None."""
-        return box_size[..., 0] > 0 if config.distance == "in-view" else None
+        """The in-view rule's steps of normalised box sizes [B, T, 2] (zero where out of view), or None.
+
+        Normalising divides by a positive divisor, so the runtime's test on pixel boxes gives the same steps.
+        """
+        return torch.from_numpy(in_view_steps(box_size.numpy())) if config.distance == "in-view" else None
 
     if isinstance(batch, WindowBatch):
         return window_triplet_with_positive_l2(
