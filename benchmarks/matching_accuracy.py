@@ -33,6 +33,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from vehicle_sdk.encoders import Encoders
+from vehicle_sdk.ensemble import EncoderEnsemble, load_models
 from vehicle_sdk.engine import EngineOptions, MatchEngine, replay
 from vehicle_sdk.evaluate_command import Truth, add_scores, labelled_sequences, score_folder, seconds_to_first_match
 from vehicle_sdk.evaluation import Score, format_table
@@ -146,7 +147,7 @@ def sooner(sequential: dict[tuple[Path, str], float | None], alone: dict[tuple[P
     }
 
 
-def engine_cost_ms(encoders: Encoders, folder: Path, repeats: int = 3) -> float:
+def engine_cost_ms(encoders: Encoders | EncoderEnsemble, folder: Path, repeats: int = 3) -> float:
     """Median wall time of one engine decision (one phone, all candidates of a window), ms."""
     log = read_feature_cache(folder / "features.npz").log
     engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
@@ -180,7 +181,7 @@ def main() -> None:
                         help="write coverage against match accuracy and rider-absent false matches, sequential and one "
                              "window alone, over every threshold, here (PNG)")
     args = parser.parse_args()
-    encoders = Encoders.load(args.models)
+    encoders = load_models(args.models)
     engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
     validation, test = scenes(args.dataset, "val"), scenes(args.dataset, "test")
     print(f"models: {encoders.describe()}")
@@ -225,7 +226,7 @@ def main() -> None:
         "rider_absent_false_match_rate": absent_total.false_match_rate_when_absent(),
         "rider_absent_windows": absent_total.carrier_absent_windows,
         "engine_ms_per_window_int8": engine_cost_ms(encoders, test[0]) if test else None,
-        "engine_ms_per_window_fp32": engine_cost_ms(Encoders.load(args.models, "fp32"), test[0]) if test else None,
+        "engine_ms_per_window_fp32": engine_cost_ms(load_models(args.models, "fp32"), test[0]) if test else None,
         "one_window_alone": alone_summary,
         "first_correct_match_sequential_against_one_window": sooner(first_match_seconds(tested),
                                                                    first_match_seconds(alone_results)),

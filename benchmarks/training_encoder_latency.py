@@ -2,8 +2,9 @@
 
 One window = the IMU encoder on [1, 450, 6] plus the visual encoder on every superpixel of 5
 people ([5 K, 150, 2], [5 K, 150, 4], [5 K, 150, 2]). Uses the models in ``models/`` (or
-``--models``); with ``--untrained`` it exports freshly initialised encoders of the default size to
-a temporary folder instead (latency does not depend on the weights).
+``--models``); for an ensemble folder each member is timed and the window costs the sum of its
+members (they run one after the other). With ``--untrained`` it exports freshly initialised encoders
+of the default size to a temporary folder instead (latency does not depend on the weights).
 
     .venv/bin/python benchmarks/training_encoder_latency.py [--models models] [--superpixels 8] [--repeats 200]
 """
@@ -20,6 +21,18 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+
+
+def _member_folders(folder: Path) -> list[Path]:
+    """The exported sets a models folder holds: itself (also when it has no card, as ``--untrained``), or an
+    ensemble card's members."""
+    from vehicle_sdk.encoders import CARD_NAME
+    from vehicle_sdk.ensemble import ENSEMBLE_FORMAT, read_models_card
+
+    if not (folder / CARD_NAME).is_file():
+        return [folder]
+    card = read_models_card(folder)
+    return [folder / m for m in card["members"]] if card["format"] == ENSEMBLE_FORMAT else [folder]
 
 
 def _untrained_models(folder: Path) -> Path:
@@ -71,15 +84,20 @@ def main() -> None:
         flow = rng.normal(size=(rows, 150, 2)).astype(np.float32)
         shoulders = rng.normal(size=(rows, 150, 4)).astype(np.float32)
         box = rng.normal(size=(rows, 150, 2)).astype(np.float32)
-        results = {}
-        for precision, (imu_name, visual_name) in {"fp32": (IMU_FP32, VISUAL_FP32), "int8": (IMU_INT8, VISUAL_INT8)}.items():
-            encoders = OnnxEncoders(folder / imu_name, folder / visual_name, threads=1)
-            results[precision] = {
-                "imu_ms": _time(lambda: encoders.imu(imu), args.repeats),
-                "visual_ms": _time(lambda: encoders.visual(flow, shoulders, box), args.repeats),
-            }
-            results[precision]["window_ms"] = results[precision]["imu_ms"] + results[precision]["visual_ms"]
-            results[precision]["bytes"] = (folder / imu_name).stat().st_size + (folder / visual_name).stat().st_size
+        results: dict[str, dict] = {}
+        for member in _member_folders(folder):
+            for precision, (imu_name, visual_name) in {"fp32": (IMU_FP32, VISUAL_FP32), "int8": (IMU_INT8, VISUAL_INT8)}.items():
+                encoders = OnnxEncoders(member / imu_name, member / visual_name, threads=1)
+                timing = {
+                    "imu_ms": _time(lambda: encoders.imu(imu), args.repeats),
+                    "visual_ms": _time(lambda: encoders.visual(flow, shoulders, box), args.repeats),
+                    "bytes": (member / imu_name).stat().st_size + (member / visual_name).stat().st_size,
+                }
+                timing["window_ms"] = timing["imu_ms"] + timing["visual_ms"]
+                results.setdefault("members", {}).setdefault(member.name, {})[precision] = timing
+                total = results.setdefault(precision, {"window_ms": 0.0, "bytes": 0})
+                total["window_ms"] += timing["window_ms"]
+                total["bytes"] += timing["bytes"]
     results["int8_over_fp32_window"] = results["int8"]["window_ms"] / results["fp32"]["window_ms"]
     print(json.dumps({
         "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),

@@ -32,7 +32,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, default_models_dir, read_card
+from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, default_models_dir
+from vehicle_sdk.ensemble import read_models_card
 from vehicle_sdk.evaluate_command import NOT_IN_VIEW, Truth, score_folder, seconds_to_first_match
 from vehicle_sdk.matching import Decision
 from vehicle_sdk.results import read_results
@@ -71,7 +72,7 @@ def choose_rider(truth_path: Path) -> tuple[str, int]:
 def describe_models(folder: Path) -> tuple[bool, str]:
     """(usable, one honest sentence about what is in ``folder``)."""
     try:
-        card = read_card(folder)
+        card = read_models_card(folder)
     except ModelsMissingError:
         return False, (f"NO MODELS: {folder} holds no exported encoders (python -m training export). The demo "
                        "runs every other part and reports every window 'uncertain': nothing is matched.")

@@ -55,6 +55,20 @@ def test_windows_train_evaluate_export(tmp_path, write_recording, capsys):
     card = json.loads((models / "model_card.json").read_text())
     assert card["training"]["simulated"] is True and card["training"]["scenes"] == {"train": 2, "val": 1, "test": 1}
     assert card["training"]["train_seconds"] == pytest.approx(summary["train_seconds"])
+    capsys.readouterr()
+
+    # The same export twice more under other names, joined into one folder the vehicle loads.
+    members = []
+    for name in ("first", "second"):
+        members.append(tmp_path / "exports" / name)
+        assert main(["export", *data, "--checkpoint", str(run / "best.pt"), "--out", str(members[-1])]) == 0
+    joined = tmp_path / "joined"
+    capsys.readouterr()
+    assert main(["ensemble", *data, "--members", *map(str, members), "--out", str(joined)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    ensemble = json.loads((joined / "model_card.json").read_text())
+    assert ensemble["members"] == ["first", "second"] and printed["accuracy"] == ensemble["accuracy"]
+    assert "test scenes: 1;" in ensemble["accuracy"]["data"] and (joined / "second" / IMU_INT8).is_file()
 
 
 def test_help_lists_the_commands(capsys):
@@ -62,5 +76,5 @@ def test_help_lists_the_commands(capsys):
         main(["--help"])
     assert exit_info.value.code == 0
     out = capsys.readouterr().out
-    for command in ("windows", "train", "evaluate", "export"):
+    for command in ("windows", "train", "evaluate", "export", "ensemble"):
         assert command in out

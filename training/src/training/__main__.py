@@ -1,4 +1,5 @@
-"""``python -m training``: features (via the vehicle SDK), windows, train, evaluate (Table II + ablations), export ONNX + card.
+"""``python -m training``: features (via the vehicle SDK), windows, train, evaluate (Table II + ablations), export ONNX + card,
+ensemble (exported sets joined into one models folder).
 
 Typical run on simulated recordings (feature caches from the vehicle SDK beside them)::
 
@@ -8,7 +9,8 @@ Typical run on simulated recordings (feature caches from the vehicle SDK beside 
     python -m training train    --recordings /work/cache/sim --out /work/cache/run
     python -m training evaluate --recordings /work/cache/sim --checkpoint /work/cache/run/best.pt \\
         --baselines --ablations window lowpass --report docs/training_results.md
-    python -m training export   --recordings /work/cache/sim --checkpoint /work/cache/run/best.pt --out models
+    python -m training export   --recordings /work/cache/sim --checkpoint /work/cache/run/best.pt --out /work/cache/run/models
+    python -m training ensemble --recordings /work/cache/sim --members /work/cache/run/models /work/cache/run2/models --out models
 
 Feature caches come from the vehicle SDK (python -m vehicle_sdk features RECORDING_DIR writes
 RECORDING_DIR/features.npz); --features names a folder of <scene>.npz instead.
@@ -100,6 +102,12 @@ def _parser() -> argparse.ArgumentParser:
     _data_arguments(exporting)
     exporting.add_argument("--checkpoint", type=Path, required=True)
     exporting.add_argument("--out", type=Path, default=Path("models"), help="destination folder (default models/)")
+
+    joining = commands.add_parser("ensemble", help="join exported encoder sets into one models folder, measured on the test split")
+    _data_arguments(joining)
+    joining.add_argument("--members", type=Path, nargs="+", required=True,
+                         help="folders `export` wrote; each is copied under --out by its folder name")
+    joining.add_argument("--out", type=Path, default=Path("models"), help="destination folder (default models/)")
     return parser
 
 
@@ -144,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
             args.report.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
     elif args.command == "export":
         card = commands.run_export(paths, args.checkpoint, args.out, progress)
+        print(json.dumps({"out": str(args.out), "accuracy": card["accuracy"]}, indent=1))
+    elif args.command == "ensemble":
+        card = commands.run_ensemble(paths, args.members, args.out, progress)
         print(json.dumps({"out": str(args.out), "accuracy": card["accuracy"]}, indent=1))
     return 0
 

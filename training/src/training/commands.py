@@ -1,4 +1,4 @@
-"""What ``python -m training windows|train|evaluate|export`` do, as plain functions over paths.
+"""What ``python -m training windows|train|evaluate|export|ensemble`` do, as plain functions over paths.
 
 All results written here are on simulated data and say so.
 """
@@ -12,12 +12,14 @@ from pathlib import Path
 
 from phone_sdk.filters import DEFAULT_CUTOFF_HZ
 from tqdm import tqdm
+from vehicle_sdk.encoders import read_card
 
 from training.augment import AugmentConfig
 from training.baselines import orientation_cnn
 from training.baselines.flow_regression import train_flow_regression
 from training.config import EncoderConfig, TrainConfig, WindowConfig
 from training.dataset import SPLITS, compute_features, feature_cache_path, load_split, scene_split
+from training.ensemble import build_ensemble
 from training.evaluation import AccuracyTable, markdown_table, random_guess, score
 from training.export import export, git_commit
 from training.segments import SegmentCounts
@@ -222,3 +224,13 @@ def run_export(paths: DataPaths, checkpoint_path: Path, out_dir: Path, progress:
     card = export(checkpoint_path, out_dir, test_windows, training)
     card["export_seconds"] = time.monotonic() - started
     return card
+
+
+def run_ensemble(paths: DataPaths, members: list[Path], out_dir: Path, progress: bool = True) -> dict:
+    """Join exported ``members`` into ``out_dir`` with an ensemble card measured on the test split."""
+    window = read_card(members[0])["window"]
+    test_windows, test_counts = load_splits(paths, WindowConfig(frames=int(window["frames"])), DEFAULT_CUTOFF_HZ,
+                                            ("test",), progress)["test"]
+    scenes = len(scene_split(paths.recordings)["test"])
+    return build_ensemble(members, out_dir, test_windows,
+                          f"simulated test split of {paths.recordings}; test scenes: {scenes}; counts {test_counts.to_json()}")

@@ -27,6 +27,7 @@ import numpy as np
 from phone_sdk.motion import has_sufficient_motion
 
 from vehicle_sdk.encoders import Encoders
+from vehicle_sdk.ensemble import EncoderEnsemble
 from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow
 from vehicle_sdk.imu_window import WINDOW_SAMPLES, ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence, WindowVerdict
@@ -73,7 +74,7 @@ class EngineOptions:
         )
 
     @classmethod
-    def for_models(cls, encoders: Encoders) -> EngineOptions:
+    def for_models(cls, encoders: Encoders | EncoderEnsemble) -> EngineOptions:
         """The card's settings with the calibration stored beside it, when it was fitted for these files."""
         return cls.from_card(encoders.card, read_calibration(encoders.folder, encoders.card))
 
@@ -141,7 +142,7 @@ class MatchEngine:
     ``uncertain`` with no distances: nothing is claimed that no model measured.
     """
 
-    def __init__(self, encoders: Encoders | None, options: EngineOptions | None = None) -> None:
+    def __init__(self, encoders: Encoders | EncoderEnsemble | None, options: EngineOptions | None = None) -> None:
         self.encoders = encoders
         if options is None:
             options = EngineOptions.for_models(encoders) if encoders is not None else EngineOptions()
@@ -181,7 +182,7 @@ class MatchEngine:
             result = WindowResult(device, start_frame, end_frame, Decision.UNCERTAIN, None, None, 0.0, {})
             return Decided(result, None)
         # Candidates are the tracks window_features kept (min_track_frames, as in training) that have
-        # superpixels; Encoders.distances skips the others.
+        # superpixels; Encoders.distances (each member's, for an ensemble) skips the others.
         distances = self.encoders.distances(imu.samples, tracks)
         moving = has_sufficient_motion(imu.samples[:, :3], self.options.low_motion_std_mps2)
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))

@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, read_card
+from vehicle_sdk.encoders import ModelCardError, ModelsMissingError
+from vehicle_sdk.ensemble import read_models_card
 from vehicle_sdk.engine import write_calibration
 from vehicle_sdk.evaluation import Score, format_table, score
 from vehicle_sdk.matching import Decision
@@ -181,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
         meta: dict[str, object] = {"fitted_on": [str(f) for f in args.folders], "windows": windows,
                                    "sequential_nll_nats_per_window": nll}
         try:
-            meta["model_files_sha256"] = read_card(args.fit_calibration)["files"]["sha256"]
+            meta["model_files_sha256"] = read_models_card(args.fit_calibration)["files"]["sha256"]
         except (ModelsMissingError, ModelCardError):
             print(f"evaluate: no valid model card in {args.fit_calibration}: the calibration is not tied to encoder "
                   "files", file=sys.stderr)

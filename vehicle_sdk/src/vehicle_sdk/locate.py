@@ -15,7 +15,8 @@ from pathlib import Path
 from phone_sdk.pipeline import process_csv
 from tqdm import tqdm
 
-from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError
+from vehicle_sdk.encoders import ModelCardError, ModelsMissingError
+from vehicle_sdk.ensemble import load_models
 from vehicle_sdk.engine import EngineOptions, MatchEngine, box_at
 from vehicle_sdk.features import PerceptionLog, read_feature_cache, track_overlaps, window_features, window_starts
 from vehicle_sdk.imu_window import ImuWindow, imu_window_of_series
@@ -28,7 +29,8 @@ from vehicle_sdk.results import WindowResult, write_results
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     """``--models`` and ``--precision``, shared by every command that runs the encoders."""
     parser.add_argument("--models", type=Path, default=None,
-                        help="folder with model_card.json and the ONNX encoders (default: models/)")
+                        help="folder with model_card.json and the ONNX encoders, or an ensemble card and its member folders "
+                             "(default: models/)")
     parser.add_argument("--precision", choices=["int8", "fp32"], default=None, help="default: the card's (int8)")
 
 
@@ -92,7 +94,7 @@ def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> lis
 
 
 def load_engine(args: argparse.Namespace) -> MatchEngine:
-    encoders = Encoders.load(args.models, args.precision)
+    encoders = load_models(args.models, args.precision)
     return MatchEngine(encoders, EngineOptions.for_models(encoders))
 
 

@@ -28,6 +28,7 @@ import numpy as np
 from phone_sdk.pipeline import process_csv
 
 from vehicle_sdk.encoders import Encoders, ModelCardError, ModelsMissingError
+from vehicle_sdk.ensemble import EncoderEnsemble, load_models
 from vehicle_sdk.engine import MatchEngine
 from vehicle_sdk.live import LiveDecision, LiveMatcher, device_name, paced
 from vehicle_sdk.locate import add_model_arguments
@@ -138,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         try:
-            encoders: Encoders | None = Encoders.load(args.models, args.precision)
+            encoders: Encoders | EncoderEnsemble | None = load_models(args.models, args.precision)
         except ModelsMissingError:
             if not args.allow_missing_models:
                 raise
