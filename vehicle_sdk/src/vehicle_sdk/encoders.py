@@ -93,8 +93,9 @@ def validate_card(card: dict) -> None:
         raise ModelCardError(f"default_precision must be one of {PRECISIONS}")
 
 
-def read_card(folder: str | Path) -> dict:
-    """Read and validate ``folder/model_card.json``; :class:`ModelsMissingError` when there is none."""
+def read_card_json(folder: str | Path) -> dict:
+    """``folder/model_card.json`` as JSON, unchecked; :class:`ModelsMissingError` when there is none,
+    :class:`ModelCardError` when it is not a JSON object."""
     path = Path(folder) / CARD_NAME
     if not path.is_file():
         raise ModelsMissingError(f"no {CARD_NAME} in {Path(folder).resolve()} (run python -m training export)")
@@ -102,6 +103,14 @@ def read_card(folder: str | Path) -> dict:
         card = json.loads(path.read_text())
     except json.JSONDecodeError as error:
         raise ModelCardError(f"{path}: not JSON ({error})") from error
+    if not isinstance(card, dict):
+        raise ModelCardError(f"{path}: not a JSON object")
+    return card
+
+
+def read_card(folder: str | Path) -> dict:
+    """Read and validate ``folder/model_card.json``; :class:`ModelsMissingError` when there is none."""
+    card = read_card_json(folder)
     validate_card(card)
     return card
 

@@ -18,14 +18,13 @@ either kind, :func:`read_models_card` reads either card.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from vehicle_sdk.encoders import (CARD_NAME, PRECISIONS, Encoders, ModelCardError, ModelsMissingError,
-                                  default_models_dir, read_card)
+from vehicle_sdk.encoders import (PRECISIONS, Encoders, ModelCardError, default_models_dir, read_card,
+                                  read_card_json)
 from vehicle_sdk.features import TrackWindow
 
 ENSEMBLE_FORMAT = "rendezvous-model-ensemble/1"
@@ -38,19 +37,6 @@ def combine_distances(per_member: Sequence[np.ndarray]) -> np.ndarray:
     if not per_member:
         raise ValueError("an ensemble needs at least one member's distances")
     return np.mean(np.stack([np.asarray(d, np.float64) for d in per_member]), axis=0)
-
-
-def _read_json(folder: Path) -> dict:
-    path = folder / CARD_NAME
-    if not path.is_file():
-        raise ModelsMissingError(f"no {CARD_NAME} in {folder.resolve()} (run python -m training export)")
-    try:
-        document = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise ModelCardError(f"{path}: not JSON ({error})") from error
-    if not isinstance(document, dict):
-        raise ModelCardError(f"{path}: not a JSON object")
-    return document
 
 
 def validate_ensemble_card(card: dict, folder: Path) -> list[dict]:
@@ -85,7 +71,7 @@ def validate_ensemble_card(card: dict, folder: Path) -> list[dict]:
 def read_models_card(folder: str | Path) -> dict:
     """The validated card of a models folder, one exported set or an ensemble of them."""
     folder = Path(folder)
-    card = _read_json(folder)
+    card = read_card_json(folder)
     if card.get("format") == ENSEMBLE_FORMAT:
         validate_ensemble_card(card, folder)
         return card
@@ -130,7 +116,7 @@ def load_models(folder: str | Path | None = None, precision: str | None = None, 
         ModelCardError: an invalid card, an unknown precision, or a file whose sha256 differs from the card's.
     """
     folder = Path(folder) if folder is not None else default_models_dir()
-    card = _read_json(folder)
+    card = read_card_json(folder)
     if card.get("format") != ENSEMBLE_FORMAT:
         return Encoders.load(folder, precision, threads, verify_checksums)
     validate_ensemble_card(card, folder)
