@@ -5,6 +5,7 @@ import pytest
 from vehicle_sdk.features import FeatureOptions, write_feature_cache
 
 from training.config import WindowConfig
+from training import dataset
 from training.dataset import DatasetError, load_split, scene_split
 
 
@@ -28,6 +29,14 @@ def test_simulator_manifest_fixes_the_split_and_caches_sit_in_the_folders(tmp_pa
     np.testing.assert_array_equal(again.imu, windows.imu)
     assert again_counts.to_json() == counts.to_json()
     assert len(list((tmp_path / "cache").glob("windows-*.npz"))) == 1
+
+
+def test_a_window_set_cached_by_other_window_code_is_built_again(tmp_path, write_recording, monkeypatch):
+    names = _simulator_layout(tmp_path / "sim", write_recording)
+    load_split(tmp_path / "sim", names["train"], None, tmp_path / "cache", WindowConfig(), progress=False)
+    monkeypatch.setattr(dataset, "window_code_digest", lambda: "other code")
+    load_split(tmp_path / "sim", names["train"], None, tmp_path / "cache", WindowConfig(), progress=False)
+    assert len(list((tmp_path / "cache").glob("windows-*.npz"))) == 2
 
 
 def test_a_missing_feature_cache_says_how_to_make_it(tmp_path, write_recording):

@@ -5,12 +5,15 @@ the recordings root. The split comes from, in order: the simulator's ``manifest.
 (``{"splits": {"train": [...], "validation": [...], "test": [...]}}``, written by
 ``training.sim.dataset``), a ``splits.json`` (``{"train": [...], "val": [...], "test": [...]}``), or a
 seeded 70 / 10 / 20 shuffle of the recording folders. Window sets are cached under the cache folder
-(outside the repository) keyed by the scene list and every setting that changes them.
+(outside the repository) keyed by the scene list, every setting that changes them, and the source of the
+modules that cut and pack windows (:data:`WINDOW_CODE_MODULES`): a set cached by other code is built again.
+The recordings and feature caches themselves are files this key does not look into.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import subprocess
 import sys
@@ -27,6 +30,17 @@ from training.windows import WindowSet
 
 SPLITS = ("train", "val", "test")
 DEFAULT_FRACTIONS = (0.7, 0.1, 0.2)
+# Whose code decides what a cached window set holds: the carrier rule, cutting, IMU pipeline and packing.
+WINDOW_CODE_MODULES = ("training.segments", "training.windows", "training.config", "vehicle_sdk.features",
+                       "vehicle_sdk.imu_window", "phone_sdk.pipeline", "phone_sdk.filters")
+
+
+def window_code_digest() -> str:
+    """sha256 (16 hex digits) over the source files of :data:`WINDOW_CODE_MODULES`."""
+    digest = hashlib.sha256()
+    for name in WINDOW_CODE_MODULES:
+        digest.update(Path(importlib.import_module(name).__file__).read_bytes())
+    return digest.hexdigest()[:16]
 
 
 class DatasetError(ValueError):
@@ -90,7 +104,8 @@ def _key(scenes: list[str], config: WindowConfig, cutoff_hz: float, features_dir
     for scene in scenes:
         cache = feature_cache_path(features_dir, root, scene)
         stamps.append(f"{scene}:{cache.stat().st_mtime_ns if cache.is_file() else 0}")
-    text = json.dumps({"scenes": stamps, "window": asdict(config), "cutoff_hz": cutoff_hz, "format": 2}, sort_keys=True)
+    text = json.dumps({"scenes": stamps, "window": asdict(config), "cutoff_hz": cutoff_hz, "format": 2,
+                       "code": window_code_digest()}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
