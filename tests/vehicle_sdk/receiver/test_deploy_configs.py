@@ -71,7 +71,9 @@ def deployment(tmp_path, net):
     }
     yield endpoint, certs, clients
     router.terminate()
-    router.wait(timeout=10)
+    # Closing the TLS router's session took over 10 s once on the loaded 2-core machine (the whole suite and
+    # two other jobs beside it); this bounds a hang, it does not time the shutdown.
+    router.wait(timeout=60)
 
 
 def test_a_vehicle_sees_only_its_rides_keys(deployment, wire, net, vehicle, other_vehicle):
