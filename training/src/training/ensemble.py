@@ -65,11 +65,12 @@ def build_ensemble(members: Sequence[Path], destination: Path, windows: WindowSe
     cards = [read_card(folder) for folder in folders]
     if any(card["window"] != cards[0]["window"] for card in cards):
         raise ValueError("the members' windows differ: they cannot score the same windows")
-    accuracy: dict[str, object] = {"split": "test", "simulated": True, "data": data, "members": {}}
+    member_tables: dict[str, dict[str, dict]] = {name: {} for name in names}
+    accuracy: dict[str, object] = {"split": "test", "simulated": True, "data": data, "members": member_tables}
     for precision in PRECISIONS:
         per_member = [member_distances(folder, card, windows, precision) for folder, card in zip(folders, cards)]
         for name, distances in zip(names, per_member):
-            accuracy["members"].setdefault(name, {})[precision] = score(windows, distances).to_json()
+            member_tables[name][precision] = score(windows, distances).to_json()
         combined = [combine_distances([d[q] for d in per_member]) for q in range(windows.sample_count)]
         accuracy[precision] = score(windows, combined).to_json()
     card = {
