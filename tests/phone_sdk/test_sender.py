@@ -39,10 +39,23 @@ def link(vehicle):
     )
     sender = PhoneSender(options)
     session = zenoh_peer(connect=f"tcp/127.0.0.1:{port}")
-    time.sleep(0.3)
+    _wait_for_the_phone(session, sender)
     yield sender, session, heard
     session.close()
     sender.close()
+
+
+def _wait_for_the_phone(session: zenoh.Session, sender: PhoneSender, timeout_s: float = 30.0) -> None:
+    """Block until the vehicle session is connected and sees the phone's queryables (its grant answers).
+
+    A fixed sleep here raced the link's set-up on a loaded machine; this is a hang guard, not a timing.
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if any(r.ok is not None for r in session.get(sender.grant_key, timeout=0.5)):
+            return
+        time.sleep(0.05)
+    pytest.fail(f"the vehicle session saw no grant from the phone within {timeout_s} s")
 
 
 def _walk(seconds: float, start_s: float = 100.0, seed: int = 0):

@@ -121,7 +121,14 @@ def test_phone_killed_and_restarted_mid_stream(tmp_path, net):
         second.expect(lambda line: line == "match 1")
         second.popen.send_signal(signal.SIGTERM)
         assert second.popen.wait(timeout=10) == 0
-        time.sleep(0.5)  # the final batch, flushed on close, in flight
+        # The final batch, flushed on close, may still be in flight: wait until it is held (a hang guard).
+        expected_2 = len(_expected(tmp_path / "phone-2.jsonl", not_before_2)[0])
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            vehicle.send(f"held {grant_2}")
+            if json.loads(vehicle.expect(_event("held", grant=grant_2)))["samples"] >= expected_2:
+                break
+            time.sleep(0.1)
 
         vehicle.send(f"dump {tmp_path / 'held.npz'}")
         dumped = json.loads(vehicle.expect(_event("dumped")))

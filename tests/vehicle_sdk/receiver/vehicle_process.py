@@ -1,6 +1,7 @@
 """A real vehicle for the two-process test: a VehicleReceiver listening on loopback. Prints one JSON
 line per event (granted grants, phone presence); on stdin ``result`` it publishes a signed
-MatchResult for every grant held, on ``clock`` it prints the clock estimate, on ``dump PATH`` it writes every buffer to PATH (npz) and exits."""
+MatchResult for every grant held, on ``clock`` it prints the clock estimate, on ``held GRANT_HEX`` the number of samples
+held for that grant, on ``dump PATH`` it writes every buffer to PATH (npz) and exits."""
 
 import argparse
 import json
@@ -45,6 +46,9 @@ def main() -> int:
                 for grant_id in receiver.grants(args.ride):
                     receiver.publish_result(args.ride, grant_id, match_pb2.DECISION_MATCH, track_id=4, confidence=0.8)
                 emit(event="results_sent")
+            elif command == "held":
+                held = receiver.core.buffered_samples(args.ride, bytes.fromhex(argument))[0]
+                emit(event="held", grant=argument, samples=len(held))
             elif command == "dump":
                 arrays = {}
                 for grant_id in receiver.grants(args.ride):
