@@ -260,8 +260,8 @@ def decision_curve(sequences: list[list[LabelledWindow]], options: EvidenceOptio
     import numpy as np
 
     def matchable(o: Outcome) -> float:
-        """The outcome's confidence where its track may be named MATCH at all (no crossing), else 0."""
-        return 0.0 if options.crossed(o.track_overlap_iou) else o.confidence
+        """The outcome's confidence where its track may be named MATCH at all (no crossing, no still phone), else 0."""
+        return 0.0 if options.crossed(o.track_overlap_iou) or o.still_phone else o.confidence
 
     present = [o for o in outcomes(sequences, options) if o.carrier_track_id is not None]
     confidence = np.array([matchable(o) for o in present])

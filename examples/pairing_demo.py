@@ -185,6 +185,8 @@ def _follow_vehicle(vehicle: subprocess.Popen, listening: threading.Event, truth
             rider_at = f"rider is #{carrier}" if visible else "rider not in view"
             if event.get("crossing"):
                 rider_at += f"; #{event['track_id']} crossed another person"
+            if event.get("still_phone"):
+                rider_at += "; the phone is still"
             distances = " ".join(f"#{t}:{d:.2f}" for t, d in event["distances"].items())
             say(f"  t={event['t_s']:5.1f}s  frames {start:3d}-{end:3d}  {event['decision']:19s} {named:4s} "
                 f"p={event['confidence']:.2f}  {mark:7s} ({rider_at}; {event['latency_ms']:.0f} ms after window)  {distances}")
@@ -226,7 +228,7 @@ def _summarise(out: Path, scene: Path, rider: str, rider_track: int, truth: Trut
             " keep matches 95 % right and rare with the rider absent; before that it names the nearest person as"
             " 'uncertain', or says 'not_visible' while everyone's distance says the rider is not among them; a person"
             " whose box crossed another's in the window stays 'uncertain' however sure, as the tracker may have swapped"
-            " the two)")
+            " the two, and so does every window in which the phone is still among several people)")
     say(f"  {models_line}")
     if not usable:
         say("  no matching happened (no models): the phones, Zenoh, consent, receiver and perception ran end to end.")

@@ -32,9 +32,9 @@ def _track(track_id):
                        np.zeros((150, 4), np.float32), np.ones(150, bool), np.arange(2))
 
 
-def _imu(moving=True, coverage=1.0):
+def _imu(moving=True, coverage=1.0, scale=1.0):
     rng = np.random.default_rng(0)
-    samples = rng.normal(scale=1.0 if moving else 0.0, size=(450, 6)).astype(np.float32)
+    samples = rng.normal(scale=scale if moving else 0.0, size=(450, 6)).astype(np.float32)
     gap = np.arange(450) >= int(450 * coverage)
     return ImuWindow(np.arange(450, dtype=np.int64), samples, gap)
 
@@ -166,6 +166,22 @@ def test_a_crossing_track_is_not_matched_and_replay_keeps_the_reason():
     assert all(d.result.decision is Decision.UNCERTAIN and d.result.track_id == 2 for d in stored)
     assert stored[-1].result.overlaps == {1: 0.0, 2: 0.6, 3: 0.6}
     assert replay([d.result for d in stored], OPTIONS.evidence)[-1].decision is Decision.UNCERTAIN
+
+
+def test_a_still_phone_among_several_is_not_matched_and_replay_keeps_the_reason():
+    """Moving enough to be matched (above 0.02 m/s²) but still (under 0.1 m/s²): the window names its nearest
+    candidate, records the phone's motion, and is never MATCH, live or replayed."""
+    encoders = TableEncoders()
+    encoders.table = {1: 0.9, 2: 0.5, 3: 1.2}
+    engine = MatchEngine(encoders, OPTIONS)
+    stored = [engine.decide("rider", 20 * w, [_track(1), _track(2), _track(3)], _imu(scale=0.04)).result
+              for w in range(5)]
+    assert all(r.decision is Decision.UNCERTAIN and r.track_id == 2 for r in stored)
+    assert 0.02 <= stored[0].acceleration_std_mps2 < OPTIONS.evidence.still_phone_std_mps2
+    assert all(r.decision is Decision.UNCERTAIN for r in replay(stored, OPTIONS.evidence))
+    walking = MatchEngine(encoders, OPTIONS)
+    assert [walking.decide("rider", 20 * w, [_track(1), _track(2), _track(3)], _imu()).result
+            for w in range(5)][-1].decision is Decision.MATCH
 
 
 def test_a_calibration_fitted_for_other_files_is_ignored(tiny_models):

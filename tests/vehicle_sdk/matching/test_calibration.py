@@ -127,3 +127,18 @@ def test_a_looser_accuracy_target_never_raises_the_match_threshold() -> None:
     loose = calibration.fit_match_threshold(sequences, options, min_match_accuracy=0.8)
     assert loose.match_probability <= strict.match_probability
     assert loose.margin_temperature == options.margin_temperature
+
+
+def test_the_still_phone_rule_is_applied_to_labelled_windows_and_their_absent_copies() -> None:
+    """The fit and its rates see the rule as the engine applies it: a still phone beside a look-alike is never MATCH,
+    in the ride or in its rider-absent copy; the same windows with the phone moving are matched."""
+    options = EvidenceOptions(margin_temperature=0.1, gate_temperature=0.1, absent_distance=1.0, forgetting=0.5,
+                              match_probability=0.9)
+    moving = [LabelledWindow({1: 0.2, 2: 0.3, 3: 1.5}, 1, {}, 1.2)] * 4
+    still = [LabelledWindow({1: 0.2, 2: 0.3, 3: 1.5}, 1, {}, 0.05)] * 4
+    assert calibration.absent_sequences([still])[0][0].acceleration_std_mps2 == 0.05
+    matched = calibration.decision_rates([moving], options)
+    assert matched.coverage > 0 and matched.absent_ride_false_match_rate == 1.0
+    kept = calibration.decision_rates([still], options)
+    assert kept.coverage == 0 and kept.absent_ride_false_match_rate == 0.0
+    assert all(o.still_phone for o in calibration.outcomes([still], options))

@@ -89,6 +89,30 @@ def test_low_motion_windows_add_no_evidence_and_are_never_matches() -> None:
     assert evidence.update({1: 1.0, 2: 1.0}).confidence == pytest.approx(1 / 4)
 
 
+def test_a_still_phone_among_several_people_adds_no_evidence_and_is_never_a_match() -> None:
+    """Two still people look alike to a still phone; the same look-alike window after window must not add up."""
+    still = OPTIONS.still_phone_std_mps2 / 2
+    evidence = SequentialEvidence(OPTIONS)
+    for _ in range(6):
+        verdict = evidence.update({1: 0.6, 2: 0.7, 3: 1.1}, acceleration_std_mps2=still)
+        assert verdict.still_phone and verdict.decision is Decision.UNCERTAIN and verdict.track_id == 1
+    fresh = SequentialEvidence(OPTIONS).update({1: 1.0, 2: 1.0})
+    assert evidence.update({1: 1.0, 2: 1.0}).confidence == pytest.approx(fresh.confidence)
+    # Moving (or std not known), the same windows add up to a match as before.
+    moving = SequentialEvidence(OPTIONS)
+    assert [moving.update({1: 0.6, 2: 0.7, 3: 1.1}, acceleration_std_mps2=OPTIONS.still_phone_std_mps2)
+            for _ in range(5)][-1].decision is Decision.MATCH
+
+
+def test_a_still_phone_with_one_candidate_counts_as_before() -> None:
+    alone = SequentialEvidence(OPTIONS)
+    plain = SequentialEvidence(OPTIONS)
+    for _ in range(4):
+        verdict = alone.update({1: 0.3}, acceleration_std_mps2=0.0)
+        same = plain.update({1: 0.3})
+    assert not verdict.still_phone and verdict == same
+
+
 def test_evidence_follows_identities_and_old_mistakes_fade() -> None:
     evidence = SequentialEvidence(OPTIONS)
     for _ in range(3):
@@ -116,7 +140,8 @@ def test_reset_forgets_everything() -> None:
 
 @pytest.mark.parametrize("bad", [dict(margin_temperature=0), dict(gate_temperature=-1), dict(forgetting=0),
                                  dict(forgetting=1.0), dict(match_probability=0), dict(absent_distance=math.nan),
-                                 dict(crossing_iou=1.5)])
+                                 dict(crossing_iou=1.5), dict(still_phone_std_mps2=-0.1),
+                                 dict(still_phone_std_mps2=math.inf)])
 def test_options_out_of_range_are_refused(bad) -> None:
     with pytest.raises(ValueError):
         EvidenceOptions(**bad)

@@ -5,7 +5,9 @@ every candidate track's visual window; the distances feed that phone's
 :class:`~vehicle_sdk.matching.SequentialEvidence`, which follows track identities across
 overlapping windows and says ``match``, ``uncertain`` or ``not_visible`` (the open-set rule: the
 rider may be out of view, so no pick is forced). A phone that barely moved gets
-``insufficient_motion`` by the one motion rule of ``phone_sdk.motion``.
+``insufficient_motion`` by the one motion rule of ``phone_sdk.motion``; a still one among several
+candidates adds no evidence and is not named MATCH (the still-phone rule of
+:mod:`vehicle_sdk.matching.evidence`).
 
 The engine is pure over arrays (features, IMU windows, encoders); the offline command and the live
 loop feed it (:mod:`vehicle_sdk.locate`, :mod:`vehicle_sdk.live`).
@@ -24,7 +26,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-from phone_sdk.motion import has_sufficient_motion
+from phone_sdk.motion import acceleration_magnitude_std
 
 from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.ensemble import EncoderEnsemble
@@ -184,16 +186,20 @@ class MatchEngine:
         # Candidates are the tracks window_features kept (min_track_frames, as in training) that have
         # superpixels; Encoders.distances (each member's, for an ensemble) skips the others.
         distances = self.encoders.distances(imu.samples, tracks)
-        moving = has_sufficient_motion(imu.samples[:, :3], self.options.low_motion_std_mps2)
+        std_mps2 = acceleration_magnitude_std(imu.samples[:, :3])
+        moving = std_mps2 >= self.options.low_motion_std_mps2
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
         candidate_overlaps = {t: float((overlaps or {}).get(t, 0.0)) for t in distances}
-        return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes, candidate_overlaps)
+        return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes, candidate_overlaps,
+                        std_mps2)
 
 
 def _decided(evidence: SequentialEvidence, device: str, start_frame: int, end_frame: int,
              distances: Mapping[int, float], moving: bool,
-             boxes: Mapping[int, tuple[float, float, float, float] | None], overlaps: Mapping[int, float]) -> Decided:
-    verdict = evidence.update(distances, sufficient_motion=moving, overlaps=overlaps)
+             boxes: Mapping[int, tuple[float, float, float, float] | None], overlaps: Mapping[int, float],
+             acceleration_std_mps2: float | None) -> Decided:
+    verdict = evidence.update(distances, sufficient_motion=moving, overlaps=overlaps,
+                              acceleration_std_mps2=acceleration_std_mps2)
     nearest = min(distances, key=distances.__getitem__) if distances else None
     # The results line names the nearest candidate (the paper's protocol scores it in every window);
     # when the evidence has picked one it is the evidence's pick, which the confidence belongs to.
@@ -201,7 +207,7 @@ def _decided(evidence: SequentialEvidence, device: str, start_frame: int, end_fr
     confidence = verdict.posteriors.get(track, 0.0) if track is not None else 0.0
     result = WindowResult(device, start_frame, end_frame, verdict.decision, track,
                           boxes.get(track) if track is not None else None, float(confidence), dict(distances),
-                          dict(overlaps))
+                          dict(overlaps), acceleration_std_mps2)
     return Decided(result, verdict)
 
 
@@ -230,5 +236,5 @@ def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
         boxes = {result.track_id: result.box_px} if result.track_id is not None else {}
         overlaps = {t: v for t, v in result.overlaps.items() if t in distances}
         out.append(_decided(state, result.device, result.window_start_frame, result.window_end_frame,
-                            distances, moving, boxes, overlaps).result)
+                            distances, moving, boxes, overlaps, result.acceleration_std_mps2).result)
     return out

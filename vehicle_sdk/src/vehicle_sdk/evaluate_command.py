@@ -115,7 +115,8 @@ def labelled_sequences(results: Sequence[WindowResult], truth: Truth) -> list[li
         if carrier is None or result.decision is Decision.INSUFFICIENT_MOTION or not result.distances:
             continue
         per_device.setdefault(result.device, []).append(
-            LabelledWindow(result.distances, carrier if carrier in result.distances else None, result.overlaps))
+            LabelledWindow(result.distances, carrier if carrier in result.distances else None, result.overlaps,
+                           result.acceleration_std_mps2))
     return list(per_device.values())
 
 

@@ -6,7 +6,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Any, Iterable, Mapping
 
 from vehicle_sdk.matching.decisions import Decision
 
@@ -32,6 +32,9 @@ class WindowResult:
         overlaps: largest box overlap (IoU) of every candidate with another track in the window, the
             reason a near track may be left ``uncertain`` (an addition to DESIGN.md's keys, written as
             ``overlap_iou``; optional when read, lines without it read as no overlaps).
+        acceleration_std_mps2: the phone's std of |a| over the window (m/s²), what the still-phone
+            rule of :mod:`vehicle_sdk.matching.evidence` reads (an addition to DESIGN.md's keys;
+            ``None`` where no IMU was held, and lines without it read as not known).
     """
 
     device: str
@@ -43,6 +46,7 @@ class WindowResult:
     confidence: float
     distances: Mapping[int, float] = field(default_factory=dict)
     overlaps: Mapping[int, float] = field(default_factory=dict)
+    acceleration_std_mps2: float | None = None
 
     def to_json(self) -> dict:
         """The line's JSON object, keys as DESIGN.md names them."""
@@ -56,6 +60,7 @@ class WindowResult:
             "confidence": self.confidence,
             "distances": {str(track): distance for track, distance in self.distances.items()},
             "overlap_iou": {str(track): overlap for track, overlap in self.overlaps.items()},
+            "acceleration_std_mps2": self.acceleration_std_mps2,
         }
 
     @classmethod
@@ -73,6 +78,7 @@ class WindowResult:
                 confidence=float(document["confidence"]),
                 distances={int(track): float(d) for track, d in document["distances"].items()},
                 overlaps={int(track): float(v) for track, v in document.get("overlap_iou", {}).items()},
+                acceleration_std_mps2=_optional_float(document.get("acceleration_std_mps2")),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise ResultsFormatError(f"not a results line: {error!r}") from error
@@ -80,7 +86,14 @@ class WindowResult:
             raise ResultsFormatError("box must be [x, y, w, h]")
         if result.window_end_frame < result.window_start_frame or not math.isfinite(result.confidence):
             raise ResultsFormatError("window end before start, or confidence not finite")
+        if result.acceleration_std_mps2 is not None and not (math.isfinite(result.acceleration_std_mps2)
+                                                             and result.acceleration_std_mps2 >= 0):
+            raise ResultsFormatError("acceleration_std_mps2 must be finite and >= 0")
         return result
+
+
+def _optional_float(value: Any) -> float | None:
+    return None if value is None else float(value)
 
 
 def write_results(path: Path, results: Iterable[WindowResult]) -> int:

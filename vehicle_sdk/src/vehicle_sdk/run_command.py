@@ -110,8 +110,8 @@ def _clock_shift_ns(receiver: VehicleReceiver, recording: Recording, device: str
 
 
 def _decision_line(decision: LiveDecision, frame_rate: float, evidence: EvidenceOptions) -> str:
-    """The decision as one JSON line; ``crossing`` says the named track overlapped another (why a sure pick can be
-    ``uncertain``)."""
+    """The decision as one JSON line; ``crossing`` says the named track overlapped another and ``still_phone`` that the
+    phone was still among several candidates (the two reasons a sure pick can be ``uncertain``)."""
     result = decision.decided.result
     line = {
         "event": "decision",
@@ -123,6 +123,7 @@ def _decision_line(decision: LiveDecision, frame_rate: float, evidence: Evidence
         "confidence": round(result.confidence, 3),
         "distances": {str(t): round(d, 3) for t, d in sorted(result.distances.items())},
         "crossing": result.track_id is not None and evidence.crossed(result.overlaps.get(result.track_id, 0.0)),
+        "still_phone": evidence.still_phone(result.acceleration_std_mps2, len(result.distances)),
         "latency_ms": round(decision.latency_s * 1e3, 1),
         "published": decision.published,
     }

@@ -48,11 +48,13 @@ class LabelledWindow:
         distances: track id → embedding distance, for every candidate in view.
         carrier_track_id: the track that carries the phone, or ``None`` if it is not a candidate.
         overlaps: track id → its largest box overlap (IoU) with another track in the window.
+        acceleration_std_mps2: the phone's std of |a| over the window, m/s² (None: not known).
     """
 
     distances: Mapping[int, float]
     carrier_track_id: int | None
     overlaps: Mapping[int, float] = field(default_factory=dict)
+    acceleration_std_mps2: float | None = None
 
 
 Sequences = Sequence[Sequence[LabelledWindow]]
@@ -64,7 +66,8 @@ def absent_sequences(sequences: Sequences) -> list[list[LabelledWindow]]:
     A window that held only the carrier stays, empty: the engine still receives the phone's window with
     nobody in view, and the evidence it holds ages through it.
     """
-    return [[LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None, w.overlaps)
+    return [[LabelledWindow({t: d for t, d in w.distances.items() if t != w.carrier_track_id}, None, w.overlaps,
+                            w.acceleration_std_mps2)
              for w in sequence if w.carrier_track_id is not None]
             for sequence in sequences]
 
@@ -79,6 +82,7 @@ class Outcome:
     absent_probability: float
     truth_probability: float
     track_overlap_iou: float = 0.0
+    still_phone: bool = False
 
 
 def sequence_outcomes(sequences: Sequences, options: EvidenceOptions) -> list[list[Outcome]]:
@@ -88,11 +92,13 @@ def sequence_outcomes(sequences: Sequences, options: EvidenceOptions) -> list[li
         evidence = SequentialEvidence(options)
         scored = []
         for window in sequence:
-            verdict = evidence.update(window.distances, overlaps=window.overlaps)
+            verdict = evidence.update(window.distances, overlaps=window.overlaps,
+                                      acceleration_std_mps2=window.acceleration_std_mps2)
             truth = (verdict.posteriors.get(window.carrier_track_id, 0.0) if window.carrier_track_id is not None
                      else verdict.absent_probability)
             scored.append(Outcome(window.carrier_track_id, verdict.track_id, verdict.confidence,
-                                  verdict.absent_probability, truth, window.overlaps.get(verdict.track_id, 0.0)))
+                                  verdict.absent_probability, truth, window.overlaps.get(verdict.track_id, 0.0),
+                                  verdict.still_phone))
         out.append(scored)
     return out
 
@@ -144,7 +150,7 @@ def _rates(present: Sequence[Sequence[Outcome]], absent: Sequence[Sequence[Outco
            options: EvidenceOptions) -> DecisionRates:
     def is_match(o: Outcome) -> bool:
         return decision_for(options, o.track_id, o.confidence, o.absent_probability,
-                            track_overlap_iou=o.track_overlap_iou) is Decision.MATCH
+                            track_overlap_iou=o.track_overlap_iou, still_phone=o.still_phone) is Decision.MATCH
 
     visible = matches = correct = first = first_correct = 0
     for ride in present:

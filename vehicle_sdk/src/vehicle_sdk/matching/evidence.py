@@ -26,6 +26,14 @@ A track whose box overlapped another track's during the window (intersection ove
 ``crossing_iou``) is never named MATCH in that window: where two people cross, a tracker can swap
 their identities, and the window's features mix both people's motion. Its evidence still counts.
 
+A window in which the phone is still (std of |a| under ``still_phone_std_mps2``, though above the
+paper's 0.02 m/s² "insufficient motion") and two or more candidates are in view adds no evidence and is
+never MATCH: a still phone cannot tell one still person from another, and such windows repeat the same
+look-alike window after window, so summing them builds confidence in a coin flip. On the simulated
+validation set a standing rider beside another standing person was the nearest candidate in 0.48 of
+253 windows, and every wrong MATCH on the held-out seeds was such a rider (docs/matching.md). The
+window is still scored by its nearest candidate; with one candidate it counts as before.
+
 ``τ_m``, ``τ_g``, ``δ``, ``λ`` and the match threshold are fitted on validation windows
 (:mod:`vehicle_sdk.matching.calibration`) and stored beside the model card.
 """
@@ -53,6 +61,9 @@ class EvidenceOptions:
         not_visible_probability: posterior of "absent" at or above which it is NOT_VISIBLE.
         crossing_iou: a track whose box overlapped another's by more than this intersection over
             union during the window is not named MATCH in it (1.0 turns the rule off).
+        still_phone_std_mps2: below this std of |a| (m/s²) a phone is still: a window of it with two
+            or more candidates adds no evidence and is not MATCH (0 turns the rule off). 0.1 was chosen
+            on the validation scenes: the lowest value with the fewest fooled rider-absent rides.
     """
 
     margin_temperature: float = 0.3
@@ -62,6 +73,7 @@ class EvidenceOptions:
     match_probability: float = 0.8
     not_visible_probability: float = 0.6
     crossing_iou: float = 0.3
+    still_phone_std_mps2: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("margin_temperature", "gate_temperature"):
@@ -76,10 +88,17 @@ class EvidenceOptions:
                 raise ValueError(f"{name} must be in (0, 1]")
         if not 0 <= self.crossing_iou <= 1:
             raise ValueError("crossing_iou must be in [0, 1]")
+        if not (math.isfinite(self.still_phone_std_mps2) and self.still_phone_std_mps2 >= 0):
+            raise ValueError("still_phone_std_mps2 must be finite and >= 0")
 
     def crossed(self, track_overlap_iou: float) -> bool:
         """Whether a track with this largest box overlap in the window is kept from MATCH (the crossing rule)."""
         return track_overlap_iou > self.crossing_iou
+
+    def still_phone(self, acceleration_std_mps2: float | None, candidates: int) -> bool:
+        """Whether a window is kept from evidence and MATCH by the still-phone rule (None: std not known)."""
+        return (acceleration_std_mps2 is not None and candidates >= 2
+                and acceleration_std_mps2 < self.still_phone_std_mps2)
 
 
 @dataclass(frozen=True)
@@ -92,6 +111,7 @@ class WindowVerdict:
         confidence: the posterior probability that ``track_id`` carries the phone, in [0, 1].
         absent_probability: the posterior of "the rider is not in view".
         posteriors: posterior of every candidate track in this window.
+        still_phone: whether the still-phone rule kept this window from evidence and MATCH.
     """
 
     decision: Decision
@@ -99,19 +119,21 @@ class WindowVerdict:
     confidence: float
     absent_probability: float
     posteriors: Mapping[int, float]
+    still_phone: bool = False
 
 
 def decision_for(options: EvidenceOptions, track_id: int | None, confidence: float, absent_probability: float, *,
-                 sufficient_motion: bool = True, track_overlap_iou: float = 0.0) -> Decision:
+                 sufficient_motion: bool = True, track_overlap_iou: float = 0.0, still_phone: bool = False) -> Decision:
     """The decision rule over a window's posteriors: the one place thresholds are applied.
 
-    ``track_overlap_iou`` is the named track's largest overlap with another track in the window.
+    ``track_overlap_iou`` is the named track's largest overlap with another track in the window;
+    ``still_phone`` whether the still-phone rule holds for the window (:meth:`EvidenceOptions.still_phone`).
     """
     if not sufficient_motion:
         return Decision.INSUFFICIENT_MOTION
     if track_id is None or absent_probability >= options.not_visible_probability:
         return Decision.NOT_VISIBLE
-    if confidence >= options.match_probability and not options.crossed(track_overlap_iou):
+    if confidence >= options.match_probability and not options.crossed(track_overlap_iou) and not still_phone:
         return Decision.MATCH
     return Decision.UNCERTAIN
 
@@ -139,7 +161,8 @@ class SequentialEvidence:
         self._smoothed_distance.clear()
 
     def update(self, distances: Mapping[int, float], *, sufficient_motion: bool = True,
-               overlaps: Mapping[int, float] | None = None) -> WindowVerdict:
+               overlaps: Mapping[int, float] | None = None,
+               acceleration_std_mps2: float | None = None) -> WindowVerdict:
         """Add one window and decide.
 
         Args:
@@ -149,17 +172,20 @@ class SequentialEvidence:
                 magnitude std < 0.02 m/s²); such a window adds no evidence and is never a match.
             overlaps: track id → largest intersection over union of its box with another track's in
                 this window (:func:`vehicle_sdk.features.track_overlaps`); missing tracks count as 0.
+            acceleration_std_mps2: the phone's std of |a| over the window (m/s²), for the still-phone
+                rule; None leaves the rule out (a window whose std is not known).
         """
         candidates = {int(track): float(d) for track, d in distances.items() if math.isfinite(d)}
-        if sufficient_motion:
+        still = self.options.still_phone(acceleration_std_mps2, len(candidates))
+        if sufficient_motion and not still:
             self._accumulate(candidates)
         posteriors, absent = self._posteriors(candidates)
         best = max(posteriors, key=posteriors.__getitem__) if posteriors else None
         confidence = posteriors[best] if best is not None else 0.0
         overlap = (overlaps or {}).get(best, 0.0) if best is not None else 0.0
         decision = decision_for(self.options, best, confidence, absent, sufficient_motion=sufficient_motion,
-                                track_overlap_iou=overlap)
-        return WindowVerdict(decision, best, confidence, absent, posteriors)
+                                track_overlap_iou=overlap, still_phone=still)
+        return WindowVerdict(decision, best, confidence, absent, posteriors, still)
 
     def _accumulate(self, candidates: Mapping[int, float]) -> None:
         decay = self.options.forgetting
