@@ -170,7 +170,7 @@ def train(
     visual_encoder = VisualEncoder(encoder)
     parameters = list(imu_encoder.parameters()) + list(visual_encoder.parameters())
     optimiser = torch.optim.Adam(parameters, lr=config.learning_rate)
-    sampler = _sampler(train_windows, normalisation, augment, window, config)
+    sampler = make_sampler(train_windows, normalisation, augment, window, config)
     if len(sampler) == 0:
         raise ValueError("no training sample has enough motion and two or more candidates")
     steps_per_epoch = sampler.steps(config.batch_size)
@@ -193,7 +193,7 @@ def train(
         bar = tqdm(sampler.epoch(config.batch_size), total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}",
                    disable=not progress, leave=False)
         for batch in bar:
-            terms = _batch_loss(batch, imu_encoder, visual_encoder, config)
+            terms = batch_loss(batch, imu_encoder, visual_encoder, config)
             optimiser.zero_grad()
             terms.total.backward()
             torch.nn.utils.clip_grad_norm_(parameters, 5.0)
@@ -220,8 +220,13 @@ def train(
     return TrainResult(checkpoint_path, best_epoch, best_table, history, seconds)
 
 
-def _sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentConfig, window: WindowConfig,
-             config: TrainConfig) -> TripletSampler | WindowBatchSampler:
+def make_sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentConfig, window: WindowConfig,
+                 config: TrainConfig) -> TripletSampler | WindowBatchSampler:
+    """The batch sampler ``config`` asks for: whole windows (``negatives="window"``) or one negative per sample.
+
+    Raises:
+        ValueError: hard negatives with window negatives, or unknown negatives.
+    """
     if config.negatives == "window":
         if config.hard_negatives:
             raise ValueError("hard negatives are for one negative per sample; window negatives already see them all")
@@ -231,8 +236,9 @@ def _sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentC
     return TripletSampler(windows, normalisation, augment, window, config.seed, hard_fraction=config.hard_negative_fraction)
 
 
-def _batch_loss(batch: TripletBatch | WindowBatch, imu_encoder: ImuEncoder, visual_encoder: VisualEncoder,
-                config: TrainConfig) -> LossTerms:
+def batch_loss(batch: TripletBatch | WindowBatch, imu_encoder: ImuEncoder, visual_encoder: VisualEncoder,
+               config: TrainConfig) -> LossTerms:
+    """The training loss of one batch (forward through both encoders), its terms apart."""
     def in_view(box_size: torch.Tensor) -> torch.Tensor | None:
         """The in-view rule's steps of normalised box sizes [B, T, 2] (zero where out of view), or None.
 
