@@ -171,8 +171,16 @@ def test_a_phone_that_goes_silent_is_noticed_and_picked_up_again(tmp_path, net):
         vehicle.expect(_event("presence", grant=grant_hex, present=False), timeout_s=10)
         phone.popen.send_signal(signal.SIGCONT)
         vehicle.expect(_event("presence", grant=grant_hex, present=True), timeout_s=15)
-        vehicle.send("grants")
-        assert json.loads(vehicle.expect(_event("grants")))["grants"] == [grant_hex]
+        # The grant may still be on its way: stopped right after it started, the phone may not have answered
+        # the vehicle's first fetch, which the presence event queues again (a hang guard, not a timing).
+        deadline = time.monotonic() + 20
+        while True:
+            vehicle.send("grants")
+            held = json.loads(vehicle.expect(_event("grants")))["grants"]
+            if held == [grant_hex] or time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
+        assert held == [grant_hex]
     finally:
         for process in (phone, vehicle):
             if process is not None:
