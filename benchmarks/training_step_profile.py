@@ -17,6 +17,7 @@ import json
 import platform
 import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 
@@ -74,11 +75,11 @@ def main() -> None:
     targets = round(statistics.mean(r[0] for r in rows))
     people = round(statistics.mean(r[1] for r in rows))
 
-    def lstm_ms(module: torch.nn.Module, inputs: list[torch.Tensor]) -> float:
+    def lstm_ms(modules: Sequence[torch.nn.Module], inputs: list[torch.Tensor]) -> float:
         times = []
         for _ in range(args.warmup + args.steps):
             started = time.perf_counter()
-            sum(m(x)[0] for m, x in zip(module, inputs)).sum().backward()
+            sum(m(x)[0] for m, x in zip(modules, inputs)).sum().backward()
             times.append(time.perf_counter() - started)
         return _ms(times[args.warmup:])
 

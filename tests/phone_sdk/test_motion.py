@@ -1,7 +1,13 @@
 import numpy as np
 
 from phone_sdk.grid import SAMPLE_PERIOD_NS, UniformImuSeries
-from phone_sdk.motion import LOW_MOTION_STD_MPS2, MotionMonitor, acceleration_magnitude_std, has_sufficient_motion
+from phone_sdk.motion import (
+    LOW_MOTION_STD_MPS2,
+    MotionMonitor,
+    acceleration_magnitude_std,
+    has_sufficient_motion,
+    is_sufficient_motion,
+)
 
 
 def _series(acceleration: np.ndarray, start_index: int = 0) -> UniformImuSeries:
@@ -16,6 +22,7 @@ def test_threshold_is_the_papers():
     assert LOW_MOTION_STD_MPS2 == 0.02
     assert not has_sufficient_motion(still) and has_sufficient_motion(moving)
     assert acceleration_magnitude_std(np.full((10, 3), np.nan)) == 0.0
+    assert is_sufficient_motion(0.02) and not is_sufficient_motion(0.0199)
 
 
 def test_monitor_reports_changes_once_the_window_is_full():

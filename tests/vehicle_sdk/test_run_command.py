@@ -45,7 +45,8 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, si
     assert phone.returncode == 0, phone.stderr
     events = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
     decisions = [e for e in events if e["event"] == "decision"]
-    assert decisions and all(e["published"] and isinstance(e["crossing"], bool) for e in decisions)
+    assert decisions and all(e["published"] and isinstance(e["crossing"], bool) and isinstance(e["still_phone"], bool)
+                             for e in decisions)
     assert events[-1]["event"] == "done" and events[-1]["decisions"] == len(decisions)
     assert [e for e in events if e["event"] == "rides"] == [
         {"event": "rides", "followed": ["ride-live"], "unfollowed": [], "now": ["ride-live"],

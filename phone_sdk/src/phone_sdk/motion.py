@@ -30,9 +30,14 @@ def acceleration_magnitude_std(acceleration_mps2: np.ndarray) -> float:
     return float(magnitude.std()) if len(magnitude) else 0.0
 
 
+def is_sufficient_motion(acceleration_std_mps2: float, threshold_mps2: float = LOW_MOTION_STD_MPS2) -> bool:
+    """The rule itself, on a window's |a| std (m/s²) already computed: moving enough when it is ≥ the threshold."""
+    return acceleration_std_mps2 >= threshold_mps2
+
+
 def has_sufficient_motion(acceleration_mps2: np.ndarray, threshold_mps2: float = LOW_MOTION_STD_MPS2) -> bool:
     """Whether a window moves enough to be matched (|a| std ≥ the threshold)."""
-    return acceleration_magnitude_std(acceleration_mps2) >= threshold_mps2
+    return is_sufficient_motion(acceleration_magnitude_std(acceleration_mps2), threshold_mps2)
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-from phone_sdk.motion import acceleration_magnitude_std
+from phone_sdk.motion import acceleration_magnitude_std, is_sufficient_motion
 
 from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.ensemble import EncoderEnsemble
@@ -187,7 +187,7 @@ class MatchEngine:
         # superpixels; Encoders.distances (each member's, for an ensemble) skips the others.
         distances = self.encoders.distances(imu.samples, tracks)
         std_mps2 = acceleration_magnitude_std(imu.samples[:, :3])
-        moving = std_mps2 >= self.options.low_motion_std_mps2
+        moving = is_sufficient_motion(std_mps2, self.options.low_motion_std_mps2)
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
         candidate_overlaps = {t: float((overlaps or {}).get(t, 0.0)) for t in distances}
         return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes, candidate_overlaps,

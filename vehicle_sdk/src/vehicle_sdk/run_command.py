@@ -123,7 +123,7 @@ def _decision_line(decision: LiveDecision, frame_rate: float, evidence: Evidence
         "confidence": round(result.confidence, 3),
         "distances": {str(t): round(d, 3) for t, d in sorted(result.distances.items())},
         "crossing": result.track_id is not None and evidence.crossed(result.overlaps.get(result.track_id, 0.0)),
-        "still_phone": evidence.still_phone(result.acceleration_std_mps2, len(result.distances)),
+        "still_phone": decision.decided.verdict is not None and decision.decided.verdict.still_phone,
         "latency_ms": round(decision.latency_s * 1e3, 1),
         "published": decision.published,
     }
