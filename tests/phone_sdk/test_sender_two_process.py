@@ -79,7 +79,7 @@ def test_every_sample_arrives_once_in_order_equal_to_offline_and_only_for_the_ri
     port = free_port()
     out = tmp_path / "seen.json"
     subscriber = _subscriber(vehicle, out, "--listen", f"tcp/127.0.0.1:{port}")
-    phone = _phone(vehicle, recording, "--connect", f"tcp/127.0.0.1:{port}", "--speed", "4", "--wait-for-vehicle", "10", "--linger", "1")
+    phone = _phone(vehicle, recording, "--connect", f"tcp/127.0.0.1:{port}", "--speed", "4", "--wait-for-vehicle", "10", "--linger", "3")
     phone_out, _ = phone.communicate(timeout=60)
     assert phone.returncode == 0
     assert subscriber.wait(timeout=60) == 0

@@ -89,16 +89,18 @@ def main() -> int:
                 on_grant(reply.ok)
     clock_replies = 0
     if got_grant.is_set():
-        # Every history reply carries the same key: Zenoh's default consolidation would keep one.
-        for reply in session.get(ride_wildcard(args.ride, "imu"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is not None:
-                with lock:
-                    state["pending"].append(("history", time.time_ns(), reply.ok.payload.to_bytes()))
+        # The clock probe first: it is answered at once, while a short replay's phone may be gone by the time the
+        # history query below has collected its replies.
         probe = clock_pb2.ClockProbe(probe_id=9, vehicle_send_utc_ns=time.time_ns())
         for reply in session.get(clock_key(args.ride, args.vehicle_id), payload=probe.SerializeToString(), timeout=2.0):
             if reply.ok is not None:
                 answer = clock_pb2.ClockReply.FromString(reply.ok.payload.to_bytes())
                 clock_replies += answer.probe_id == 9 and answer.phone_send_utc_ns >= answer.phone_receive_utc_ns
+        # Every history reply carries the same key: Zenoh's default consolidation would keep one.
+        for reply in session.get(ride_wildcard(args.ride, "imu"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE):
+            if reply.ok is not None:
+                with lock:
+                    state["pending"].append(("history", time.time_ns(), reply.ok.payload.to_bytes()))
     while not alive_gone.is_set() and time.monotonic() < deadline:
         time.sleep(0.05)
     for entity in entities:
