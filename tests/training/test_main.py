@@ -26,9 +26,12 @@ def test_windows_train_evaluate_export(tmp_path, write_recording, capsys):
     assert counts["train"]["scenes"] == 2 and counts["train"]["carrier_not_in_view"] == counts["train"]["windows"]
 
     run = tmp_path / "run"
-    assert main(["train", *data, "--out", str(run), "--epochs", "2", "--hidden", "8", "--threads", "1"]) == 0
+    assert main(["train", *data, "--out", str(run), "--epochs", "2", "--budget-minutes", "60", "--hidden", "8",
+                 "--threads", "1"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["best_epoch"] in (1, 2) and (run / "training_curve.png").is_file()
+    assert summary["epochs"] == 2 and summary["budget"]["epochs"] == 2 and summary["budget"]["budget_s"] == 3600
+    assert summary["stopped_for_budget"] is False
 
     report = tmp_path / "report.md"
     assert main(["evaluate", *data, "--checkpoint", str(run / "best.pt"), "--baselines", "--baseline-epochs", "1",

@@ -1,4 +1,5 @@
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -118,3 +119,72 @@ def test_the_distance_rule_is_checked_and_kept_in_the_checkpoint(make_window, ti
     windows = WindowSet.from_windows([make_window(np.random.default_rng(0), 3) for _ in range(2)], tiny)
     with pytest.raises(ValueError, match="distance"):
         train(windows, windows, tmp_path, tiny, config=TrainConfig(threads=1, distance="cosine"), progress=False)
+
+
+def test_a_budgeted_run_plans_its_epochs_and_then_trains_as_if_they_were_asked_for(make_window, tiny, tmp_path):
+    """Generous budget: the planned epochs are capped by ``epochs``, and the losses equal an unbudgeted run's."""
+    import numpy as np
+
+    from training.config import EncoderConfig, TrainConfig
+    from training.windows import WindowSet
+
+    rng = np.random.default_rng(3)
+    windows = WindowSet.from_windows([make_window(rng, 3) for _ in range(12)], tiny)
+    encoder = EncoderConfig(hidden_size=8, imu_conv_channels=4)
+    config = TrainConfig(epochs=3, batch_size=4, threads=1, negatives="window")
+    budgeted = train(windows, windows, tmp_path / "budget", tiny, encoder, replace(config, budget_s=3600.0),
+                     progress=False)
+    plain = train(windows, windows, tmp_path / "plain", tiny, encoder, config, progress=False)
+    assert budgeted.plan is not None and budgeted.plan.epochs == 3 and not budgeted.stopped_for_budget
+    assert budgeted.plan.steps_per_epoch == 3 and budgeted.plan.step_s > 0 and budgeted.plan.validation_s > 0
+    assert [r.loss for r in budgeted.history] == [r.loss for r in plain.history]
+    assert Checkpoint.load(budgeted.checkpoint).train.budget_s == 3600.0
+    assert plain.plan is None
+
+
+def test_a_budget_too_small_for_the_epochs_plans_fewer(make_window, tiny, tmp_path):
+    import numpy as np
+
+    from training.config import EncoderConfig, TrainConfig
+    from training.windows import WindowSet
+
+    rng = np.random.default_rng(4)
+    windows = WindowSet.from_windows([make_window(rng, 3) for _ in range(12)], tiny)
+    config = TrainConfig(epochs=1000, batch_size=4, threads=1, budget_s=1e-3)
+    result = train(windows, windows, tmp_path, tiny, EncoderConfig(hidden_size=8, imu_conv_channels=4), config,
+                   progress=False)
+    assert result.plan is not None and result.plan.epochs == 1 and len(result.history) == 1
+    assert Checkpoint.load(result.checkpoint).train.epochs == 1
+
+
+def test_a_budget_that_is_not_a_positive_number_of_seconds_is_a_clear_error(make_window, tiny, tmp_path):
+    import numpy as np
+
+    from training.config import TrainConfig
+    from training.windows import WindowSet
+
+    windows = WindowSet.from_windows([make_window(np.random.default_rng(0), 3) for _ in range(2)], tiny)
+    with pytest.raises(ValueError, match="budget"):
+        train(windows, windows, tmp_path, tiny, config=TrainConfig(threads=1, budget_s=-5.0), progress=False)
+
+
+def test_a_run_that_falls_behind_its_plan_stops_after_the_epoch_that_would_overrun(make_window, tiny, tmp_path,
+                                                                                  monkeypatch):
+    """A plan of 5 epochs that the budget cannot hold (as if the machine slowed down after the probe)."""
+    import numpy as np
+
+    from training import train as train_module
+    from training.budget import BudgetPlan
+    from training.config import EncoderConfig, TrainConfig
+    from training.windows import WindowSet
+
+    def optimistic_plan(*args):
+        return BudgetPlan(budget_s=1e-3, probe_s=0.0, step_s=0.0, validation_s=0.0, steps_per_epoch=3, epochs=5)
+
+    monkeypatch.setattr(train_module, "plan_budget", optimistic_plan)
+    windows = WindowSet.from_windows([make_window(np.random.default_rng(5), 3) for _ in range(12)], tiny)
+    config = TrainConfig(epochs=5, batch_size=4, threads=1, budget_s=1e-3)
+    result = train(windows, windows, tmp_path, tiny, EncoderConfig(hidden_size=8, imu_conv_channels=4), config,
+                   progress=False)
+    assert result.stopped_for_budget and len(result.history) == 1
+    assert json.loads((tmp_path / "history.json").read_text())[0]["epoch"] == 1

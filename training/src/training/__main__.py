@@ -58,7 +58,11 @@ def _parser() -> argparse.ArgumentParser:
     _data_arguments(training)
     training.add_argument("--out", type=Path, required=True, help="run folder (best.pt, history.json, training_curve.png)")
     training.add_argument("--frames", type=int, default=window.frames, help="window length T in frames")
-    training.add_argument("--epochs", type=int, default=config.epochs)
+    training.add_argument("--epochs", type=int, default=config.epochs, help=f"epochs (default {config.epochs}); "
+                          "with --budget-minutes, the most")
+    training.add_argument("--budget-minutes", type=float, default=None, metavar="MINUTES",
+                          help="fit the training loop into this many minutes: time a few steps and one validation "
+                               "pass, then plan the epochs that fit (the issue's bound for a full run is 60)")
     training.add_argument("--batch-size", type=int, default=config.batch_size)
     training.add_argument("--learning-rate", type=float, default=config.learning_rate)
     training.add_argument("--margin", type=float, default=config.margin_kappa, help="triplet margin κ")
@@ -136,7 +140,8 @@ def main(argv: list[str] | None = None) -> int:
                         threads=args.threads, hard_negatives=args.hard_negatives,
                         hard_negatives_from_epoch=args.hard_negatives_from, hard_negative_fraction=args.hard_fraction,
                         negatives=args.negatives, softmin_temperature=args.softmin_temperature,
-                        normalisation=args.normalisation, distance=args.distance),
+                        normalisation=args.normalisation, distance=args.distance,
+                        budget_s=None if args.budget_minutes is None else args.budget_minutes * 60),
             AugmentConfig.off() if args.no_augment else AugmentConfig(),
             args.cutoff_hz if args.cutoff_hz is not None else DEFAULT_CUTOFF_HZ,
             progress,

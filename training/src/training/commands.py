@@ -107,6 +107,9 @@ def run_train(
         "best_epoch": result.best_epoch,
         "val": result.best_val.to_json(),
         "train_seconds": result.seconds,
+        "epochs": len(result.history),
+        "budget": None if result.plan is None else result.plan.to_json(),
+        "stopped_for_budget": result.stopped_for_budget,
         "train_samples": int(train_windows.sample_count),
         "simulated": True,
     }

@@ -107,6 +107,9 @@ class TrainConfig:
             nor against it (the committed models, run-n), or ``"all-steps"``, over every step of the
             window (the paper); :func:`training.models.embedding_distance`; the card names the rule
             for the runtime.
+        budget_s: a wall-clock budget for the training loop, seconds, or None. With one, the run times
+            a few steps and one validation pass first and plans the most epochs (at most ``epochs``)
+            that fit (:mod:`training.budget`); the checkpoint records the epochs planned.
     """
 
     margin_kappa: float = 1.0
@@ -123,3 +126,4 @@ class TrainConfig:
     softmin_temperature: float = 0.5
     normalisation: str = "body-height"
     distance: str = "in-view"
+    budget_s: float | None = None

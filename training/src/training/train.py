@@ -6,10 +6,12 @@ and export them; ``history.json`` and ``training_curve.png`` sit beside it.
 
 from __future__ import annotations
 
+import copy
+import itertools
 import json
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +21,7 @@ from tqdm import tqdm
 from vehicle_sdk.encoders import ALL_STEPS_DISTANCE, in_view_steps
 
 from training.augment import AugmentConfig
+from training.budget import BudgetPlan, check_budget, plan_epochs
 from training.config import EncoderConfig, TrainConfig, WindowConfig
 from training.embedding import DISTANCE_RULES_BY_NAME, TorchEncoders, candidate_distances, embed_windows
 from training.evaluation import AccuracyTable, score
@@ -30,6 +33,9 @@ from training.window_batches import WindowBatch, WindowBatchSampler
 from training.windows import WindowSet
 
 CHECKPOINT_NAME = "best.pt"
+# A budgeted run times this many steps after a few untimed ones (first calls into oneDNN are slow).
+PROBE_WARM_UP_STEPS = 3
+PROBE_STEPS = 12
 
 
 @dataclass
@@ -55,6 +61,8 @@ class TrainResult:
     best_val: AccuracyTable
     history: list[EpochRecord] = field(default_factory=list)
     seconds: float = 0.0
+    plan: BudgetPlan | None = None
+    stopped_for_budget: bool = False
 
 
 @dataclass
@@ -150,13 +158,17 @@ def train(
 
     The validation figure is the pooled accuracy over samples with two or more candidates (the
     mean over N columns is too noisy on a small validation split). Writes ``best.pt``,
-    ``history.json`` and ``training_curve.png`` into ``out_dir``.
+    ``history.json`` and ``training_curve.png`` into ``out_dir``. With ``config.budget_s`` the
+    epoch count is planned from measured step and validation times (:func:`plan_budget`), and
+    should the machine slow down later, the run stops after the epoch that would otherwise overrun.
 
     Raises:
         ValueError: when the training windows hold no sample that can form a triplet, or when
             ``config`` asks for hard negatives with window negatives or names unknown negatives, an
-            unknown normalisation or an unknown distance.
+            unknown normalisation or an unknown distance, or gives a budget that is not a positive
+            number of seconds.
     """
+    check_budget(config.budget_s)
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -174,13 +186,23 @@ def train(
     if len(sampler) == 0:
         raise ValueError("no training sample has enough motion and two or more candidates")
     steps_per_epoch = sampler.steps(config.batch_size)
+    started = time.monotonic()
+    plan = None
+    if config.budget_s is not None:
+        plan = plan_budget(imu_encoder, visual_encoder, train_windows, val_windows, normalisation, augment, window,
+                           config, config.budget_s)
+        config = replace(config, epochs=plan.epochs)
+        if progress:
+            tqdm.write(f"budget {config.budget_s / 60:.1f} min: {plan.step_s * 1000:.0f} ms a step, "
+                       f"{plan.validation_s:.0f} s a validation -> {plan.epochs} epochs of {steps_per_epoch} steps "
+                       f"(about {plan.planned_s / 60:.1f} min)")
     scheduler = torch.optim.lr_scheduler.OneCycleLR(
         optimiser, max_lr=config.learning_rate, total_steps=config.epochs * steps_per_epoch
     )
     checkpoint_path = out_dir / CHECKPOINT_NAME
     history: list[EpochRecord] = []
     best_epoch, best_value, best_table = -1, -1.0, AccuracyTable()
-    started = time.monotonic()
+    stopped_for_budget = False
     for epoch in range(config.epochs):
         epoch_started = time.monotonic()
         imu_encoder.train()
@@ -214,10 +236,58 @@ def train(
         if progress:
             tqdm.write(f"epoch {epoch + 1}: loss {means[0]:.4f} (triplet {means[1]:.4f}, active {means[3]:.2f}), "
                        f"val pooled {_fmt(table.pooled())}, mean N=2..5 {_fmt(table.mean_2_to_5())}")
+        if (config.budget_s is not None and epoch + 1 < config.epochs
+                and time.monotonic() - started + record.seconds > config.budget_s):
+            stopped_for_budget = True
+            if progress:
+                tqdm.write(f"budget: stopping after epoch {epoch + 1} of {config.epochs}, another would overrun")
+            break
     seconds = time.monotonic() - started
     (out_dir / "history.json").write_text(json.dumps([asdict(r) for r in history], indent=1) + "\n")
     plot_curve(history, out_dir / "training_curve.png")
-    return TrainResult(checkpoint_path, best_epoch, best_table, history, seconds)
+    return TrainResult(checkpoint_path, best_epoch, best_table, history, seconds, plan, stopped_for_budget)
+
+
+def plan_budget(
+    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, train_windows: WindowSet, val_windows: WindowSet,
+    normalisation: Normalisation, augment: AugmentConfig, window: WindowConfig, config: TrainConfig, budget_s: float,
+) -> BudgetPlan:
+    """Time training steps and one validation pass, and plan the epochs that fit in ``budget_s``.
+
+    The steps run on copies of the encoders with their own optimiser and their own sampler, so the
+    run that follows starts from the same weights and draws the same batches as one asked for with
+    ``--epochs`` directly. The validation pass is timed on the untrained encoders.
+    """
+    started = time.monotonic()
+    imu, visual = copy.deepcopy(imu_encoder).train(), copy.deepcopy(visual_encoder).train()
+    parameters = list(imu.parameters()) + list(visual.parameters())
+    optimiser = torch.optim.Adam(parameters, lr=config.learning_rate / 25)
+    sampler = make_sampler(train_windows, normalisation, augment, window, config)
+    step_seconds = []
+    last = time.monotonic()
+    for batch in itertools.islice(_endless(sampler, config.batch_size), PROBE_WARM_UP_STEPS + PROBE_STEPS):
+        terms = batch_loss(batch, imu, visual, config)
+        optimiser.zero_grad()
+        terms.total.backward()
+        torch.nn.utils.clip_grad_norm_(parameters, 5.0)
+        optimiser.step()
+        now = time.monotonic()
+        step_seconds.append(now - last)
+        last = now
+    validation_started = time.monotonic()
+    evaluate_torch(imu_encoder, visual_encoder, val_windows, normalisation, DISTANCE_RULES_BY_NAME[config.distance])
+    validation_s = time.monotonic() - validation_started
+    step_s = float(np.median(step_seconds[PROBE_WARM_UP_STEPS:]))
+    steps_per_epoch = sampler.steps(config.batch_size)
+    probe_s = time.monotonic() - started
+    epochs = plan_epochs(budget_s, probe_s, step_s, steps_per_epoch, validation_s, config.epochs)
+    return BudgetPlan(budget_s, probe_s, step_s, validation_s, steps_per_epoch, epochs)
+
+
+def _endless(sampler: TripletSampler | WindowBatchSampler, batch_size: int) -> Iterator[TripletBatch | WindowBatch]:
+    """The sampler's batches, epoch after epoch."""
+    for _ in itertools.count():
+        yield from sampler.epoch(batch_size)
 
 
 def make_sampler(windows: WindowSet, normalisation: Normalisation, augment: AugmentConfig, window: WindowConfig,
