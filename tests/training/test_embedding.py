@@ -23,3 +23,39 @@ def test_under_the_in_view_rule_a_carrier_who_left_the_view_is_scored_on_what_wa
     assert in_view[0] == pytest.approx(0.1, rel=1e-4) and in_view[1] == pytest.approx(1.5, rel=1e-4)
     with pytest.raises(ValueError, match="distance rule"):
         candidate_distances(windows, embeddings, "cosine")
+
+
+def test_torch_embeds_each_track_as_the_mean_over_its_superpixel_rows(synthetic_windows):
+    """The torch path runs the shoulder and box branches once per track; the embedding is the per-row one's."""
+    from dataclasses import dataclass
+
+    from training.config import EncoderConfig
+    from training.embedding import TorchEncoders, embed_superpixels, embed_windows
+    from training.models import ImuEncoder, VisualEncoder
+    from training.normalisation import Normalisation
+
+    windows = synthetic_windows(12, seed=2)
+    normalisation = Normalisation.fit(windows)
+    config = EncoderConfig(hidden_size=8, imu_conv_channels=4)
+    torch_encoders = TorchEncoders(ImuEncoder(config), VisualEncoder(config))
+
+    @dataclass
+    class RowByRow:
+        """The same encoders seen only through the two-function protocol (as the ONNX back-end is)."""
+
+        inner: TorchEncoders
+
+        def imu(self, imu):
+            return self.inner.imu(imu)
+
+        def visual(self, flow, shoulders, box_size):
+            return self.inner.visual(flow, shoulders, box_size)
+
+    fast = embed_windows(torch_encoders, windows, normalisation, chunk=7)
+    rows = embed_windows(RowByRow(torch_encoders), windows, normalisation, chunk=7)
+    assert fast.track.shape == rows.track.shape == (windows.shoulders_px.shape[0], windows.frames, 8)
+    np.testing.assert_allclose(fast.track, rows.track, atol=1e-5)
+    np.testing.assert_array_equal(fast.imu, rows.imu)
+    superpixels = embed_superpixels(torch_encoders, windows, normalisation)
+    first = windows.superpixel_track == 0
+    np.testing.assert_allclose(fast.track[0], superpixels[first].mean(axis=0), atol=1e-5)

@@ -53,6 +53,16 @@ class TorchEncoders:
             out = self.visual_encoder.eval()(torch.from_numpy(flow), torch.from_numpy(shoulders), torch.from_numpy(box_size))
             return out.numpy()
 
+    def visual_flow(self, flow: np.ndarray) -> np.ndarray:
+        """The flow branch alone, [B, T, 2] -> [B, T, H]."""
+        with torch.no_grad():
+            return self.visual_encoder.eval().flow_part(torch.from_numpy(flow)).numpy()
+
+    def visual_body(self, shoulders: np.ndarray, box_size: np.ndarray) -> np.ndarray:
+        """The shoulder and box branches, weighted and summed: [B, T, 4], [B, T, 2] -> [B, T, H]."""
+        with torch.no_grad():
+            return self.visual_encoder.eval().body_part(torch.from_numpy(shoulders), torch.from_numpy(box_size)).numpy()
+
 
 @dataclass(frozen=True)
 class WindowEmbeddings:
@@ -73,14 +83,13 @@ def embed_imu(encoders: Encoders, windows: WindowSet, normalisation: Normalisati
     return np.concatenate(parts) if parts else np.zeros((0, windows.frames, 0), np.float32)
 
 
-def _superpixel_chunks(encoders: Encoders, windows: WindowSet, normalisation: Normalisation,
-                       chunk: int) -> Iterator[tuple[slice, np.ndarray]]:
-    """(rows, their embeddings [rows, T, H]) for consecutive chunks of superpixel rows."""
+def _superpixel_inputs(windows: WindowSet, normalisation: Normalisation,
+                       chunk: int) -> Iterator[tuple[slice, tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+    """(rows, their normalised flow, shoulders and box inputs) for consecutive chunks of superpixel rows."""
     for start in range(0, windows.flow_px.shape[0], chunk):
         rows = slice(start, start + chunk)
         owner = windows.superpixel_track[rows]
-        yield rows, encoders.visual(*normalisation.visual_input(
-            windows.flow_px[rows], windows.shoulders_px[owner], windows.box_size_px[owner]))
+        yield rows, normalisation.visual_input(windows.flow_px[rows], windows.shoulders_px[owner], windows.box_size_px[owner])
 
 
 def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256) -> np.ndarray:
@@ -88,7 +97,7 @@ def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Nor
 
     Holds S × T × H floats: for validation and test sets. :func:`embed_windows` never holds them all.
     """
-    parts = [part for _, part in _superpixel_chunks(encoders, windows, normalisation, chunk)]
+    parts = [encoders.visual(*inputs) for _, inputs in _superpixel_inputs(windows, normalisation, chunk)]
     return np.concatenate(parts) if parts else np.zeros((0, windows.frames, 0), np.float32)
 
 
@@ -98,18 +107,44 @@ def embed_windows(
     """Embed every sample's IMU (no clock shift) and every track (mean over its superpixels).
 
     Superpixel embeddings are summed into their track chunk by chunk, so memory grows with tracks, not with
-    superpixels (a training set has about eight of those per track).
+    superpixels (a training set has about eight of those per track). With :class:`TorchEncoders` the
+    shoulder and box branches, which are the same for every superpixel of a track, run once per track
+    and are added to the mean of the flow branch: the same embedding in a third of the visual work on
+    validation sets (about 12 superpixels a track). A track without superpixels gets zeros either way.
     """
     imu = embed_imu(encoders, windows, normalisation, chunk=chunk)
+    tracks = windows.shoulders_px.shape[0]
+    counts = windows.track_superpixels[:, 1]
+    if isinstance(encoders, TorchEncoders):
+        flow = _sum_by_track(((rows, encoders.visual_flow(inputs[0]))
+                              for rows, inputs in _superpixel_inputs(windows, normalisation, chunk)), windows, imu)
+        body = np.zeros_like(flow)
+        for start in range(0, tracks, chunk):
+            span = slice(start, start + chunk)
+            _, shoulders, box_size = normalisation.visual_input(
+                np.zeros(windows.box_size_px[span].shape, np.float32), windows.shoulders_px[span], windows.box_size_px[span])
+            body[span] = encoders.visual_body(shoulders, box_size)
+        track = flow / np.maximum(counts, 1)[:, None, None] + body * (counts > 0)[:, None, None]
+    else:
+        sums = _sum_by_track(((rows, encoders.visual(*inputs))
+                              for rows, inputs in _superpixel_inputs(windows, normalisation, chunk)), windows, imu)
+        track = sums / np.maximum(counts, 1)[:, None, None]
+    return WindowEmbeddings(imu=imu, track=track.astype(np.float32))
+
+
+def _sum_by_track(parts: Iterator[tuple[slice, np.ndarray]], windows: WindowSet, imu: np.ndarray) -> np.ndarray:
+    """Per track [P, T, H] (float64), the sum of its superpixel rows' embeddings from ``(rows, [rows, T, H])`` chunks.
+
+    ``imu`` [Q, T, H] gives the width when there are no superpixel rows at all.
+    """
     sums: np.ndarray | None = None
-    for rows, part in _superpixel_chunks(encoders, windows, normalisation, chunk):
+    for rows, part in parts:
         if sums is None:
             sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, part.shape[-1]), np.float64)
         np.add.at(sums, windows.superpixel_track[rows], part)
     if sums is None:
         sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, imu.shape[-1]), np.float64)
-    counts = np.maximum(windows.track_superpixels[:, 1], 1)[:, None, None]
-    return WindowEmbeddings(imu=imu, track=(sums / counts).astype(np.float32))
+    return sums
 
 
 def candidate_distances(windows: WindowSet, embeddings: WindowEmbeddings,

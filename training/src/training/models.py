@@ -55,10 +55,18 @@ class VisualEncoder(nn.Module):
         self.box_lstm = nn.LSTM(2, config.hidden_size, batch_first=True)
 
     def forward(self, flow: torch.Tensor, shoulders: torch.Tensor, box_size: torch.Tensor) -> torch.Tensor:
+        return self.flow_part(flow) + self.body_part(shoulders, box_size)
+
+    def flow_part(self, flow: torch.Tensor) -> torch.Tensor:
+        """f_OF(v) of superpixel rows [B, T, 2] -> [B, T, H]."""
         of, _ = self.flow_lstm(flow)
+        return of
+
+    def body_part(self, shoulders: torch.Tensor, box_size: torch.Tensor) -> torch.Tensor:
+        """α f_Pose(k) + β f_Box(b), the same for every superpixel of a person: [B, T, 4], [B, T, 2] -> [B, T, H]."""
         pose, _ = self.pose_lstm(shoulders)
         box, _ = self.box_lstm(box_size)
-        return of + self.alpha * pose + self.beta * box
+        return self.alpha * pose + self.beta * box
 
 
 def embedding_distance(a: torch.Tensor, b: torch.Tensor, in_view: torch.Tensor | None = None) -> torch.Tensor:
