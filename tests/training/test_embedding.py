@@ -57,5 +57,6 @@ def test_torch_embeds_each_track_as_the_mean_over_its_superpixel_rows(synthetic_
     np.testing.assert_allclose(fast.track, rows.track, atol=1e-5)
     np.testing.assert_array_equal(fast.imu, rows.imu)
     superpixels = embed_superpixels(torch_encoders, windows, normalisation)
-    first = windows.superpixel_track == 0
-    np.testing.assert_allclose(fast.track[0], superpixels[first].mean(axis=0), atol=1e-5)
+    expected = np.stack([superpixels[windows.superpixel_track == track].mean(axis=0)
+                         for track in range(windows.shoulders_px.shape[0])])
+    np.testing.assert_allclose(rows.track, expected, atol=1e-5)

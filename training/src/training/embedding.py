@@ -135,13 +135,18 @@ def embed_windows(
 def _sum_by_track(parts: Iterator[tuple[slice, np.ndarray]], windows: WindowSet, imu: np.ndarray) -> np.ndarray:
     """Per track [P, T, H] (float64), the sum of its superpixel rows' embeddings from ``(rows, [rows, T, H])`` chunks.
 
-    ``imu`` [Q, T, H] gives the width when there are no superpixel rows at all.
+    ``imu`` [Q, T, H] gives the width when there are no superpixel rows at all. Rows are grouped by
+    owner and summed with ``np.add.reduceat``: ``np.add.at`` took most of a validation pass.
     """
     sums: np.ndarray | None = None
     for rows, part in parts:
         if sums is None:
             sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, part.shape[-1]), np.float64)
-        np.add.at(sums, windows.superpixel_track[rows], part)
+        owner = windows.superpixel_track[rows]
+        order = np.argsort(owner, kind="stable")
+        grouped = owner[order]
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(grouped)) + 1])
+        sums[grouped[starts]] += np.add.reduceat(part[order], starts, axis=0, dtype=np.float64)
     if sums is None:
         sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, imu.shape[-1]), np.float64)
     return sums
