@@ -132,3 +132,17 @@ def test_a_card_that_is_not_json_is_a_card_error(tiny_models):
     (tiny_models / "model_card.json").write_text("{not json")
     with pytest.raises(ModelCardError):
         read_card(tiny_models)
+
+
+def test_rows_are_summed_by_owner_whatever_their_order():
+    from vehicle_sdk.encoders import sums_by_owner
+
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(9, 3, 2)).astype(np.float32)
+    owner = np.array([4, 1, 4, 0, 1, 4, 0, 0, 4])
+    present, sums = sums_by_owner(values, owner)
+    assert present.tolist() == [0, 1, 4] and sums.dtype == np.float64
+    for index, track in enumerate(present):
+        np.testing.assert_allclose(sums[index], values[owner == track].sum(axis=0, dtype=np.float64), rtol=1e-12)
+    present, sums = sums_by_owner(values[:0], owner[:0])
+    assert present.shape == (0,) and sums.shape == (0, 3, 2)

@@ -15,7 +15,8 @@ from typing import Iterator, Protocol
 import numpy as np
 import torch
 
-from vehicle_sdk.encoders import ALL_STEPS_DISTANCE, IN_VIEW_DISTANCE, OnnxEncoders, embedding_distance, in_view_steps
+from vehicle_sdk.encoders import (ALL_STEPS_DISTANCE, IN_VIEW_DISTANCE, OnnxEncoders, embedding_distance, in_view_steps,
+                                  sums_by_owner)
 
 from training.models import ImuEncoder, VisualEncoder
 from training.normalisation import Normalisation
@@ -109,7 +110,7 @@ def embed_windows(
     Superpixel embeddings are summed into their track chunk by chunk, so memory grows with tracks, not with
     superpixels (a training set has about eight of those per track). With :class:`TorchEncoders` the
     shoulder and box branches, which are the same for every superpixel of a track, run once per track
-    and are added to the mean of the flow branch: the same embedding in a third of the visual work on
+    and are added to the mean of the flow branch: the same embedding in about 40 % of the visual LSTM work on
     validation sets (about 12 superpixels a track). A track without superpixels gets zeros either way.
     """
     imu = embed_imu(encoders, windows, normalisation, chunk=chunk)
@@ -135,18 +136,14 @@ def embed_windows(
 def _sum_by_track(parts: Iterator[tuple[slice, np.ndarray]], windows: WindowSet, imu: np.ndarray) -> np.ndarray:
     """Per track [P, T, H] (float64), the sum of its superpixel rows' embeddings from ``(rows, [rows, T, H])`` chunks.
 
-    ``imu`` [Q, T, H] gives the width when there are no superpixel rows at all. Rows are grouped by
-    owner and summed with ``np.add.reduceat``: ``np.add.at`` took most of a validation pass.
+    ``imu`` [Q, T, H] gives the width when there are no superpixel rows at all.
     """
     sums: np.ndarray | None = None
     for rows, part in parts:
         if sums is None:
             sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, part.shape[-1]), np.float64)
-        owner = windows.superpixel_track[rows]
-        order = np.argsort(owner, kind="stable")
-        grouped = owner[order]
-        starts = np.concatenate([[0], np.flatnonzero(np.diff(grouped)) + 1])
-        sums[grouped[starts]] += np.add.reduceat(part[order], starts, axis=0, dtype=np.float64)
+        present, grouped = sums_by_owner(part, windows.superpixel_track[rows])
+        sums[present] += grouped
     if sums is None:
         sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, imu.shape[-1]), np.float64)
     return sums

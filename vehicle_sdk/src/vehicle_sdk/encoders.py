@@ -170,6 +170,21 @@ def embedding_distance(imu_embedding: np.ndarray, visual_embeddings: np.ndarray,
     return np.sqrt((squares * steps).sum(axis=-1) / steps.sum(axis=-1) + 1e-12)
 
 
+def sums_by_owner(values: np.ndarray, owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The owners present in ``owner`` [R] (ascending) and the float64 sum of their rows of ``values`` [R, ...].
+
+    How superpixel embeddings become a track's (divided by the count after). Rows are grouped by
+    owner and summed with ``np.add.reduceat``, many times faster than ``np.add.at`` on these shapes.
+    Returns ([U] owners, [U, ...] sums).
+    """
+    if len(owner) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, *values.shape[1:]), np.float64)
+    order = np.argsort(owner, kind="stable")
+    grouped = owner[order]
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(grouped)) + 1])
+    return grouped[starts], np.add.reduceat(values[order], starts, axis=0, dtype=np.float64)
+
+
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -264,7 +279,8 @@ class Encoders:
         box_size = np.stack([t.b for t in tracks])[owner]
         per_superpixel = self.sessions.visual(*self.scales.visual(flow, shoulders, box_size))
         sums = np.zeros((len(tracks), *per_superpixel.shape[1:]), np.float64)
-        np.add.at(sums, owner, per_superpixel)
+        present, grouped = sums_by_owner(per_superpixel, owner)
+        sums[present] = grouped
         counts = np.asarray(rows, np.float64)[:, None, None]
         with np.errstate(invalid="ignore", divide="ignore"):
             return (sums / counts).astype(np.float32)

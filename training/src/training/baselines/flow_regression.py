@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 from tqdm import tqdm
+from vehicle_sdk.encoders import sums_by_owner
 from vehicle_sdk.normalisation import PIXEL_RULE
 
 from training.augment import AugmentConfig
@@ -52,7 +53,8 @@ class FlowRegressionBaseline:
         owner = windows.superpixel_track
         flow, _, _ = self.normalisation.visual_input(windows.flow_px, windows.shoulders_px[owner], windows.box_size_px[owner])
         sums = np.zeros((windows.shoulders_px.shape[0], windows.frames, 2))
-        np.add.at(sums, owner, flow)
+        present, grouped = sums_by_owner(flow, owner)
+        sums[present] = grouped
         track_flow = torch.from_numpy((sums / np.maximum(windows.track_superpixels[:, 1], 1)[:, None, None]).astype(np.float32))
         with torch.no_grad():
             predicted = torch.cat([self.model.eval()(torch.from_numpy(imu[i : i + 256].astype(np.float32)))
