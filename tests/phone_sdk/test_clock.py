@@ -58,7 +58,7 @@ def test_wall_clock_step_backwards_restarts_the_estimate():
     assert abs(int(utc[-1]) - int(true_utc[-1] - 3_600_000_000_000)) < 5_000_000
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(
     seed=st.integers(0, 2**31),
     drift_ppm=st.floats(-100, 100),

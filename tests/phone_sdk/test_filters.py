@@ -45,7 +45,7 @@ def test_cutoff_must_be_below_nyquist():
         LowPassFilter(60.0)
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50)
 @given(
     seed=st.integers(0, 2**31),
     length=st.integers(1, 300),

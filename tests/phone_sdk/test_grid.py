@@ -72,7 +72,7 @@ def test_options_are_checked():
         GridOptions(max_gap_ns=1)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(
     spacing=st.lists(st.integers(3_000_000, 30_000_000), min_size=5, max_size=300),
     chunk=st.integers(1, 64),

@@ -41,7 +41,7 @@ def test_process_csv_gives_the_uniform_low_passed_stream(tmp_path):
     assert np.corrcoef(series.acceleration_mps2[200:, 0], truth[200:])[0, 1] > 0.9  # 0.94: ~25 ms filter lag at 2 Hz
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15)
 @given(chunk=st.integers(1, 400))
 def test_live_pushes_in_any_chunking_equal_the_offline_result(tmp_path_factory, chunk):
     path = tmp_path_factory.mktemp("rec") / "phone.csv"

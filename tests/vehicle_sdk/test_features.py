@@ -101,7 +101,7 @@ def test_window_starts_follow_the_stride_and_only_whole_windows_count() -> None:
     assert list(window_starts(300)) == list(range(0, 151, 20))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(st.lists(st.booleans(), min_size=1, max_size=40), st.integers(0, 5))
 def test_fill_short_gaps_keeps_observations_and_zeroes_what_it_does_not_fill(observed: list[bool], gap: int) -> None:
     observed_arr = np.array(observed)

@@ -90,7 +90,7 @@ def test_a_phone_sdk_series_goes_in_directly():
     np.testing.assert_array_equal(direct.samples, via.samples)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300)
 @given(
     start=st.integers(-(10**12), 10**12),
     length=st.integers(1, 10**11),

@@ -16,7 +16,7 @@ from vehicle_sdk.vehicle_keys import VehicleKeyFileError, VehicleKeys
 
 pytestmark = pytest.mark.slow  # about 25 s: run by make test and CI, skipped by make test-fast
 RIDE = "ride-A"
-FUZZ = settings(max_examples=4000, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
+FUZZ = settings(max_examples=4000, suppress_health_check=list(HealthCheck), derandomize=True)
 
 
 def _core_with_grant(wire, vehicle):
@@ -139,7 +139,7 @@ def test_imu_window(utc_ns, values, t0, length, n):
     assert window.samples.shape == (n, 6) and np.isfinite(window.samples).all()
 
 
-@settings(max_examples=2000, deadline=None, derandomize=True)
+@settings(max_examples=2000, derandomize=True)
 @given(text=st.text(max_size=200), key=st.text(max_size=80))
 def test_key_files_and_key_expressions(text, key):
     try:
