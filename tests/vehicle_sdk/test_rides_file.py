@@ -1,6 +1,10 @@
 """The rides file: parsing, and what each poll reports as the booking agent rewrites it."""
 
-from vehicle_sdk.rides_file import RidesChange, RidesFile, parse_rides
+import os
+
+import pytest
+
+from vehicle_sdk.rides_file import RidesChange, RidesFile, RidesFileError, parse_rides
 
 
 def _rewrite(path, text):
@@ -44,3 +48,28 @@ def test_an_unreadable_file_keeps_the_rides_and_is_reported_once(tmp_path) -> No
     assert rides.poll().error and rides.rides == ["ride-1"]
     _rewrite(path, "ride-1\n")
     assert rides.poll() is None
+
+
+def test_the_first_poll_must_read_the_file(tmp_path) -> None:
+    not_text = tmp_path / "rides.bin"
+    not_text.write_bytes(b"\xff\xfe ride-1\n")
+    for path, reason in ((tmp_path / "missing.txt", "No such file or directory"), (tmp_path, "Is a directory"),
+                         (not_text, "not UTF-8 text")):
+        with pytest.raises(RidesFileError) as raised:
+            RidesFile(path).first_poll()
+        assert str(raised.value) == f"cannot read rides file {path}: {reason}"
+    path = tmp_path / "rides.txt"
+    path.write_text("ride-1\n# later\n")
+    rides = RidesFile(path)
+    assert rides.first_poll() == RidesChange(added=("ride-1",))
+    path.write_text("# none yet\n")
+    assert RidesFile(path).first_poll() is None
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads any file")
+def test_an_unreadable_first_file_is_an_error(tmp_path) -> None:
+    path = tmp_path / "rides.txt"
+    path.write_text("ride-1\n")
+    path.chmod(0)
+    with pytest.raises(RidesFileError, match="Permission denied"):
+        RidesFile(path).first_poll()

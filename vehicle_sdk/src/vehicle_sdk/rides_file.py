@@ -5,8 +5,9 @@ when it starts. The booking side writes the vehicle's current rides to a text fi
 (blank lines and ``#`` comments ignored), replacing it whole (write a temporary file, then rename); the
 live command polls it and follows what was added and unfollows what was removed.
 
-A file that cannot be read, or a line that is not a ride id, never stops the vehicle: a failed read keeps
-the rides as they were, a bad line is reported and skipped, and the other lines still count.
+Once the vehicle runs, a file that cannot be read, or a line that is not a ride id, never stops it: a
+failed read keeps the rides as they were, a bad line is reported and skipped, and the other lines still
+count. At start, a file that cannot be read is an error (:meth:`RidesFile.first_poll`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from shared_proto.keys import InvalidKeyIdError, check_id
+
+
+class RidesFileError(ValueError):
+    """The rides file could not be read when the vehicle started."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +79,8 @@ class RidesFile:
                 return None
             text = self.path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as error:
-            message = f"{self.path}: {error}"
+            reason = "not UTF-8 text" if isinstance(error, UnicodeDecodeError) else error.strerror or error
+            message = f"cannot read rides file {self.path}: {reason}"
             if message == self._last_error:
                 return None
             self._last_error, self._stamp = message, None
@@ -87,3 +93,10 @@ class RidesFile:
         if not (added or removed or invalid):
             return None
         return RidesChange(added, removed, tuple(invalid))
+
+    def first_poll(self) -> RidesChange | None:
+        """The first :meth:`poll`, which must read the file: raise :class:`RidesFileError` if it cannot."""
+        change = self.poll()
+        if change is not None and change.error is not None:
+            raise RidesFileError(change.error)
+        return change

@@ -3,16 +3,13 @@ results are signed with it) and a ``vehicle_id``; generated, saved, loaded and s
 ``VehiclePublicKey`` text form that the booking hands to the rider's app (docs/protocol.md, "Identities").
 
 The key file is JSON (``{"format": "rendezvous-vehicle-keys/1", "vehicle_id", "x25519_private",
-"ed25519_private"}``, raw private keys as base64url), created with mode 0600 and never overwritten
-unless asked.
+"ed25519_private"}``, raw private keys as base64url), written and read by :mod:`shared_proto.key_files`:
+mode 0600, never overwritten unless asked, refused when group or others may read, write or execute it.
 """
 
 from __future__ import annotations
 
-import base64
-import binascii
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,12 +18,13 @@ from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 from cryptography.hazmat.primitives.serialization import Encoding, NoEncryption, PrivateFormat, PublicFormat
 from rendezvous.v1 import common_pb2
 from shared_proto.identity import check_vehicle_key, vehicle_key_to_text
-from shared_proto.keys import InvalidKeyIdError, check_id
+from shared_proto.key_files import KeyFileError, b64, read_key_file, unb64, write_key_file
+from shared_proto.keys import check_id
 
 KEY_FILE_FORMAT = "rendezvous-vehicle-keys/1"
 
 
-class VehicleKeyFileError(ValueError):
+class VehicleKeyFileError(KeyFileError):
     """A key file is missing, unreadable or not a Rendezvous vehicle key file."""
 
 
@@ -36,14 +34,6 @@ def _raw_public(key: X25519PrivateKey | Ed25519PrivateKey) -> bytes:
 
 def _raw_private(key: X25519PrivateKey | Ed25519PrivateKey) -> bytes:
     return key.private_bytes(Encoding.Raw, PrivateFormat.Raw, NoEncryption())
-
-
-def _b64(raw: bytes) -> str:
-    return base64.urlsafe_b64encode(raw).rstrip(b"=").decode("ascii")
-
-
-def _unb64(text: str) -> bytes:
-    return base64.urlsafe_b64decode(text + "=" * (-len(text) % 4))
 
 
 @dataclass(frozen=True)
@@ -76,52 +66,66 @@ class VehicleKeys:
         """``rdzv-vehicle-v1:<base64url>``, the form the booking hands to the rider's app."""
         return vehicle_key_to_text(self.public_key)
 
+    def to_document(self) -> dict:
+        """The key file's JSON object (secret)."""
+        return {
+            "format": KEY_FILE_FORMAT,
+            "vehicle_id": self.vehicle_id,
+            "x25519_private": b64(_raw_private(self.encryption_private_key)),
+            "ed25519_private": b64(_raw_private(self.signing_private_key)),
+        }
+
+    @classmethod
+    def from_document(cls, document: dict) -> VehicleKeys:
+        """Parse :meth:`to_document`'s object; raise :class:`VehicleKeyFileError` on anything else."""
+        if document.get("format") != KEY_FILE_FORMAT:
+            raise VehicleKeyFileError(f"not a {KEY_FILE_FORMAT} key file")
+        try:
+            keys = cls(
+                str(document["vehicle_id"]),
+                X25519PrivateKey.from_private_bytes(unb64(document["x25519_private"])),
+                Ed25519PrivateKey.from_private_bytes(unb64(document["ed25519_private"])),
+            )
+        except KeyError as error:
+            raise VehicleKeyFileError(f"no {error} field") from error
+        except (ValueError, TypeError) as error:
+            raise VehicleKeyFileError(f"bad vehicle id or key: {error}") from error
+        check_vehicle_key(keys.public_key)
+        return keys
+
     def to_json(self) -> str:
         """The key file's content (secret: store it with mode 0600)."""
-        return json.dumps(
-            {
-                "format": KEY_FILE_FORMAT,
-                "vehicle_id": self.vehicle_id,
-                "x25519_private": _b64(_raw_private(self.encryption_private_key)),
-                "ed25519_private": _b64(_raw_private(self.signing_private_key)),
-            },
-            indent=2,
-        )
+        return json.dumps(self.to_document(), indent=2)
 
     @classmethod
     def from_json(cls, text: str) -> VehicleKeys:
         """Parse :meth:`to_json`'s output; raise :class:`VehicleKeyFileError` on anything else."""
         try:
             document = json.loads(text)
-            if not isinstance(document, dict) or document.get("format") != KEY_FILE_FORMAT:
-                raise VehicleKeyFileError(f"not a {KEY_FILE_FORMAT} key file")
-            keys = cls(
-                str(document["vehicle_id"]),
-                X25519PrivateKey.from_private_bytes(_unb64(document["x25519_private"])),
-                Ed25519PrivateKey.from_private_bytes(_unb64(document["ed25519_private"])),
-            )
-        except VehicleKeyFileError:
-            raise
-        except (ValueError, KeyError, TypeError, binascii.Error, InvalidKeyIdError) as error:
-            raise VehicleKeyFileError(f"malformed vehicle key file: {error}") from error
-        check_vehicle_key(keys.public_key)
-        return keys
+        except ValueError as error:
+            raise VehicleKeyFileError(f"not JSON, or cut short ({error})") from error
+        if not isinstance(document, dict):
+            raise VehicleKeyFileError(f"not a {KEY_FILE_FORMAT} key file")
+        return cls.from_document(document)
 
     def save(self, path: Path, *, overwrite: bool = False) -> None:
-        """Write the key file at ``path`` with mode 0600 (refuses to replace one unless ``overwrite``)."""
-        flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if overwrite else os.O_EXCL)
+        """Write the key file at ``path`` with mode 0600 (refuses to replace one unless ``overwrite``;
+        a replaced file is set to 0600 too, whatever its mode was)."""
         try:
-            descriptor = os.open(path, flags, 0o600)
-        except FileExistsError as error:
-            raise VehicleKeyFileError(f"{path} exists; pass overwrite=True to replace it") from error
-        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
-            handle.write(self.to_json() + "\n")
+            write_key_file(path, self.to_document(), overwrite=overwrite)
+        except KeyFileError as error:
+            raise VehicleKeyFileError(str(error)) from error
 
     @classmethod
-    def load(cls, path: Path) -> VehicleKeys:
-        """Read a key file written by :meth:`save`."""
+    def load(cls, path: Path, *, allow_insecure_permissions: bool = False) -> VehicleKeys:
+        """Read a key file written by :meth:`save`; raise :class:`VehicleKeyFileError`, whose message
+        names ``path``, if it is missing, not a regular file, empty, not a key file, or (unless
+        ``allow_insecure_permissions``) open to group or others."""
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as error:
-            raise VehicleKeyFileError(f"cannot read {path}: {error}") from error
-        return cls.from_json(text)
+            document = read_key_file(Path(path), KEY_FILE_FORMAT, allow_insecure_permissions=allow_insecure_permissions)
+        except KeyFileError as error:
+            raise VehicleKeyFileError(str(error)) from error
+        try:
+            return cls.from_document(document)
+        except VehicleKeyFileError as error:
+            raise VehicleKeyFileError(f"key file {path}: {error}") from error
