@@ -1,14 +1,21 @@
-"""Phone SDK costs: CPU per second of 100 Hz input, bytes on the wire, sample-to-subscriber latency.
+"""Phone SDK costs: CPU, bytes on the wire, latency, and the batch sizes that padding must cover.
+
+CPU per second of 100 Hz input, bytes on the wire, sample-to-subscriber latency; and the serialised
+sizes of ImuBatches, which the padded sizes (``contract.PADDED_BATCH_BYTES``) have to cover.
 
 Runs a real PhoneSender in this process, fed the real TyRex iPhone Texting recording one Core
 Motion sample at a time in real time (as an app's CMMotionManager handler would), and a vehicle-side
-subscriber in a second process that decrypts every batch. Between them sits a TCP relay (in the
-subscriber's process) that counts every byte the phone's Zenoh session sends: protobuf, crypto,
-Zenoh framing; TCP/IP headers come on top and are estimated from the segment count.
+subscriber in a second process that opens the sealed grant and decrypts every batch. Between them sits
+a TCP relay (in the subscriber's process) that counts every byte the phone's Zenoh session sends:
+protobuf, padding, crypto, Zenoh framing; TCP/IP headers come on top and are estimated from the
+segment count. The live runs are repeated with other smallest padded sizes (``--smallest-buckets``:
+the first of ``contract.PADDED_BATCH_BYTES`` replaced, the SDK's own ``pad_batch`` used).
 
-    .venv/bin/python benchmarks/phone_sdk_bench.py [--seconds 20] [--batch-samples 10 20]
+    .venv/bin/python benchmarks/phone_sdk_bench.py [--seconds 20] [--batch-samples 10 20] [--smallest-buckets 256 320 384]
 
-Also reports the pure pipeline's CPU alone (no network), over the whole recording.
+Also reports, offline: the pure pipeline's CPU alone (no network) over the whole Texting recording, and
+over every real recording the distribution of unpadded ImuBatch serialised sizes (bytes) at the default
+batch size with the SealedBatch bytes per second each smallest padded size would cost.
 """
 
 from __future__ import annotations
@@ -21,7 +28,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import zenoh
@@ -29,20 +39,53 @@ from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
-from phone_sdk.batch import Batcher, decode_batch
-from phone_sdk.consent import BatchSealer, DeviceKey, create_grant, open_batch_key, open_sealed_batch
-from phone_sdk.pipeline import ImuPipeline
-from phone_sdk.recording import read_tyrex_ios
+from phone_sdk.batch import BATCH_SAMPLES, Batcher, decode_batch
+from phone_sdk.consent import BatchSealer, DeviceKey, Grant, create_grant, open_sealed_batch, pad_batch
+from phone_sdk.grid import SAMPLE_PERIOD_NS
+from phone_sdk.pipeline import ImuPipeline, process_recording
+from phone_sdk.recording import AndroidRecording, read_tyrex_ios, real_recordings
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
 from phone_sdk.zenoh_config import session_config
-from rendezvous.v1 import common_pb2, consent_pb2
+from rendezvous.v1 import booking_pb2, common_pb2, consent_pb2
+from shared_proto import contract
+from shared_proto.booking import BookingKey
 from shared_proto.identity import vehicle_key_to_text
 from shared_proto.keys import ride_wildcard
+from shared_proto.sealing import open_grant
 
 REPO = Path(__file__).resolve().parents[1]
-TEXTING = REPO / ".." / "shared" / "data" / "real_imu" / "tyrex" / "ios" / "Guillaume_iPhone5_NoDist_Texting"
+REAL_IMU = REPO / ".." / "shared" / "data" / "real_imu"
+TEXTING = REAL_IMU / "tyrex" / "ios" / "Guillaume_iPhone5_NoDist_Texting"
 RIDE = "bench-ride"
 VEHICLE_ID = "bench-vehicle"
+# Stands in for the booking service: it vouches for each run's fresh ride key.
+BOOKING = BookingKey.generate("bench-booking")
+# UTC of boot given to recordings without receipt times (the TyRex iPhone ones), ns.
+BOOT_UTC_NS = 1_796_000_000_000_000_000
+
+
+def ride_key_and_ticket() -> tuple[DeviceKey, booking_pb2.SignedRideTicket]:
+    """A fresh ride key and the booking's ticket for it on RIDE in VEHICLE_ID."""
+    device_key = DeviceKey.generate()
+    return device_key, BOOKING.issue(RIDE, device_key.public_bytes, VEHICLE_ID)
+
+
+def bench_grant(vehicle: str, now_utc_ns: int) -> Grant:
+    """A grant on RIDE for ``vehicle`` (its text key), signed with a fresh ride key the booking vouched for."""
+    device_key, ticket = ride_key_and_ticket()
+    return create_grant(device_key, RIDE, vehicle, ticket, now_utc_ns=now_utc_ns)
+
+
+@contextmanager
+def smallest_bucket(size: int | None) -> Iterator[tuple[int, ...]]:
+    """``contract.PADDED_BATCH_BYTES`` with its first size replaced by ``size`` (bytes) while inside; None
+    keeps the contract's, 0 pads nothing. The SDK's ``pad_batch`` reads the constant when it runs."""
+    if size is None:
+        yield contract.PADDED_BATCH_BYTES
+        return
+    buckets = () if size == 0 else (size, *contract.PADDED_BATCH_BYTES[1:])
+    with mock.patch.object(contract, "PADDED_BATCH_BYTES", buckets):
+        yield buckets
 
 
 def free_port() -> int:
@@ -102,8 +145,10 @@ def run_subscriber(args: argparse.Namespace) -> int:
 
     def on_grant(sample) -> None:
         message = consent_pb2.ConsentMessage.FromString(sample.payload.to_bytes())
-        if message.WhichOneof("body") == "grant":
-            state["key"] = open_batch_key(consent_pb2.ConsentGrant.FromString(message.grant.grant), secret)
+        if message.WhichOneof("body") == "sealed_grant":
+            grant_id = bytes.fromhex(str(sample.key_expr).rsplit("/", 1)[1])
+            signed = consent_pb2.SignedGrant.FromString(open_grant(message.sealed_grant, secret, RIDE, grant_id))
+            state["key"] = consent_pb2.ConsentGrant.FromString(signed.grant).batch_key
 
     def on_imu(sample) -> None:
         payload = sample.payload.to_bytes()
@@ -131,9 +176,11 @@ def run_subscriber(args: argparse.Namespace) -> int:
 
 
 # -- the phone side (this process) ---------------------------------------------------------------
-def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex: str, push: bool = True) -> dict:
+def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex: str, push: bool = True,
+              smallest: int | None = None) -> dict:
     """Stream ``seconds`` of the recording in real time; with ``push=False`` the same loop and
-    session run but no sample is pushed (the baseline to subtract: the app's own loop, Zenoh idle)."""
+    session run but no sample is pushed (the baseline to subtract: the app's own loop, Zenoh idle).
+    ``smallest``: the smallest padded batch size in bytes (None: the contract's)."""
     relay_port = free_port()
     subscriber = subprocess.Popen(
         [sys.executable, __file__, "--subscriber", "--relay-port", str(relay_port), "--vehicle-secret", secret_hex, "--timeout", str(seconds + 30)],
@@ -143,10 +190,12 @@ def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex
     assert subscriber.stdout.readline().strip() == "ready"
     count = int(np.searchsorted(recording.seconds_since_boot, recording.seconds_since_boot[0] + seconds))
     pushed_at: dict[int, int] = {}
+    device_key, ticket = ride_key_and_ticket()
     options = PhoneSenderOptions(
-        ride_id=RIDE, vehicle_key=vehicle, connect_endpoints=(f"tcp/127.0.0.1:{relay_port}",), batch_samples=batch_samples
+        ride_id=RIDE, vehicle_key=vehicle, device_key=device_key, ticket=ticket,
+        connect_endpoints=(f"tcp/127.0.0.1:{relay_port}",), batch_samples=batch_samples
     )
-    with PhoneSender(options) as sender:
+    with smallest_bucket(smallest) as buckets, PhoneSender(options) as sender:
         sender.wait_for_subscriber(5.0)
         time.sleep(0.3)
         start_wall = time.monotonic()
@@ -183,6 +232,7 @@ def run_phone(recording, seconds: float, batch_samples: int, vehicle, secret_hex
     return {
         "pushing": push,
         "batch_samples": batch_samples,
+        "padded_batch_bytes": list(buckets[:2]),
         "data_seconds": round(float(data_seconds), 2),
         "batches_sent": sent,
         "batches_received": len(received),
@@ -207,7 +257,9 @@ def close_after_vehicle_vanished(recording, vehicle, secret_hex: str) -> dict:
         text=True,
     )
     assert subscriber.stdout.readline().strip() == "ready"
-    sender = PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle, connect_endpoints=(f"tcp/127.0.0.1:{relay_port}",)))
+    device_key, ticket = ride_key_and_ticket()
+    sender = PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle, device_key=device_key, ticket=ticket,
+                                            connect_endpoints=(f"tcp/127.0.0.1:{relay_port}",)))
     sender.wait_for_subscriber(5.0)
     sender.push_core_motion(recording.seconds_since_boot[:200], recording.user_acceleration_g[:200], recording.rotation_rate_radps[:200])
     subscriber.kill()
@@ -223,7 +275,7 @@ def pipeline_cpu(recording, batch_samples: int, vehicle, chunk: int) -> dict:
     PhoneSender buffers single pushes and runs the pipeline once per batch, so chunk = the
     batch size is what a live phone pays; chunk = 1 shows why it buffers."""
     pipeline = ImuPipeline()
-    grant = create_grant(DeviceKey.generate(), RIDE, vehicle, now_utc_ns=0)
+    grant = bench_grant(vehicle, 0)
     batcher, sealer = Batcher(0, grant.fields, batch_samples), BatchSealer(grant)
     received = 1_796_000_000_000_000_000 + np.rint(recording.seconds_since_boot * 1e9).astype(np.int64) + 2_000_000
     start = time.process_time()
@@ -239,11 +291,62 @@ def pipeline_cpu(recording, batch_samples: int, vehicle, chunk: int) -> dict:
     return {"batch_samples": batch_samples, "chunk": chunk, "data_seconds": round(float(seconds), 1), "cpu_percent_of_core": round(100 * cpu / seconds, 3), "us_per_sample": round(1e6 * cpu / len(recording), 1)}
 
 
+def _quantiles(values: list[int]) -> dict:
+    return {"min": int(np.min(values)), "median": float(np.median(values)), "p95": float(np.percentile(values, 95)),
+            "max": int(np.max(values))}
+
+
+def batch_sizes(vehicle: str, smallest_buckets: list[int], batch_samples: int = BATCH_SAMPLES) -> list[dict]:
+    """Per real recording and over all of them: unpadded serialised ImuBatch sizes (bytes) of
+    ``batch_samples``-sample batches; for no padding and for each smallest padded size (the rest of
+    ``contract.PADDED_BATCH_BYTES`` kept) the SealedBatch bytes per second of data and the share of
+    batches padded past that smallest size."""
+    rows = []
+    pooled: dict = {"data_seconds": 0.0, "sizes": [], "sealed": {}, "past": {}}
+    for name, recording in real_recordings(REAL_IMU).items():
+        series = process_recording(recording, boot_utc_ns=None if isinstance(recording, AndroidRecording) else BOOT_UTC_NS)
+        grant = bench_grant(vehicle, series.start_utc_ns)
+        batcher = Batcher(grant.not_before_utc_ns, grant.fields, batch_samples)
+        batches = batcher.push(series) + batcher.flush()
+        sealer = BatchSealer(grant)
+        data_s = len(series) * SAMPLE_PERIOD_NS / 1e9
+        sealed, past = {}, {}
+        for size in [0, *smallest_buckets]:
+            label = "unpadded" if size == 0 else f"smallest_{size}"
+            with smallest_bucket(size):
+                sealed[label] = sum(len(sealer.seal(batch).SerializeToString()) for batch in batches)
+                past[label] = sum(len(pad_batch(batch)) > size for batch in batches) if size else 0
+            pooled["sealed"][label] = pooled["sealed"].get(label, 0) + sealed[label]
+            pooled["past"][label] = pooled["past"].get(label, 0) + past[label]
+        sizes = [batch.ByteSize() for batch in batches]
+        pooled["sizes"] += sizes
+        pooled["data_seconds"] += data_s
+        rows.append(_size_row(name, data_s, sizes, sealed, past))
+    rows.append(_size_row("all", pooled["data_seconds"], pooled["sizes"], pooled["sealed"], pooled["past"]))
+    return rows
+
+
+def _size_row(name: str, data_s: float, sizes: list[int], sealed: dict[str, int], past: dict[str, int]) -> dict:
+    """One line of :func:`batch_sizes`: sizes in bytes, rates in bytes per second of data."""
+    return {
+        "recording": name,
+        "data_seconds": round(data_s, 1),
+        "batches": len(sizes),
+        "imu_batch_bytes": {"min": int(np.min(sizes)), "median": float(np.median(sizes)),
+                            "p95": float(np.percentile(sizes, 95)), "max": int(np.max(sizes))},
+        "sealed_batch_bytes_per_s": {label: round(total / data_s) for label, total in sealed.items()},
+        "share_padded_past_smallest": {label: round(count / len(sizes), 4) for label, count in past.items() if label != "unpadded"},
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="real-time span streamed per setting (default 20)")
-    parser.add_argument("--batch-samples", type=int, nargs="+", default=[10, 20])
+    parser.add_argument("--batch-samples", type=int, nargs="+", default=[10, 20], help="samples per batch (default 10 20)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per setting (quote the median)")
+    parser.add_argument("--smallest-buckets", type=int, nargs="+", default=[256, 320, 384], metavar="BYTES",
+                        help="smallest padded ImuBatch sizes to compare, live at the default batch size and offline "
+                             f"(default 256 320 384; the contract's is {contract.PADDED_BATCH_BYTES[0]})")
     parser.add_argument("--subscriber", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--relay-port", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--vehicle-secret", help=argparse.SUPPRESS)
@@ -251,8 +354,6 @@ def main() -> int:
     args = parser.parse_args()
     if args.subscriber:
         return run_subscriber(args)
-
-
 
     secret = X25519PrivateKey.generate()
     raw = lambda key: key.public_key().public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)  # noqa: E731
@@ -262,15 +363,21 @@ def main() -> int:
     secret_hex = secret.private_bytes(serialization.Encoding.Raw, serialization.PrivateFormat.Raw, serialization.NoEncryption()).hex()
     recording = read_tyrex_ios(TEXTING)
     print(f"machine: {os.cpu_count()} CPUs, {sys.platform}, python {sys.version.split()[0]}; date {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    for row in batch_sizes(vehicle, args.smallest_buckets):
+        print(json.dumps({"batch_sizes": row}), flush=True)
     for batch_samples in args.batch_samples:
         for chunk in (1, batch_samples):
             print(json.dumps({"pure_core": pipeline_cpu(recording, batch_samples, vehicle, chunk)}), flush=True)
     for _ in range(args.repeats):
         print(json.dumps(close_after_vehicle_vanished(recording, vehicle, secret_hex)), flush=True)
     print(json.dumps({"zenoh_two_process_baseline": run_phone(recording, args.seconds, args.batch_samples[0], vehicle, secret_hex, push=False)}), flush=True)
+    others = [size for size in args.smallest_buckets if size != contract.PADDED_BATCH_BYTES[0]]
     for _ in range(args.repeats):
         for batch_samples in args.batch_samples:
             print(json.dumps({"zenoh_two_process": run_phone(recording, args.seconds, batch_samples, vehicle, secret_hex)}), flush=True)
+        for size in others:
+            run = run_phone(recording, args.seconds, BATCH_SAMPLES, vehicle, secret_hex, smallest=size)
+            print(json.dumps({"zenoh_two_process": run}), flush=True)
     return 0
 
 

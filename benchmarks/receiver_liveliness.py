@@ -18,13 +18,18 @@ import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 
+# argv: ride id, vehicle key text, endpoint, ride key file, ticket text.
 PHONE = """
 import sys, time
+from phone_sdk.consent import DeviceKey
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
-options = PhoneSenderOptions(ride_id=sys.argv[1], vehicle_key=sys.argv[2], connect_endpoints=(sys.argv[3],))
+options = PhoneSenderOptions(ride_id=sys.argv[1], vehicle_key=sys.argv[2], connect_endpoints=(sys.argv[3],),
+                             device_key=DeviceKey.load(sys.argv[4]), ticket=sys.argv[5])
 with PhoneSender(options):
     print("up", flush=True)
     time.sleep(3600)
@@ -38,10 +43,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lease-ms", type=int, default=2000, help="Zenoh lease of the receiver (default: %(default)s)")
     args = parser.parse_args(argv)
 
-    from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
+    from phone_sdk.consent import DeviceKey
+    from shared_proto.booking import BookingKey, ticket_to_text
+
+    from vehicle_sdk.receiver import CoreLimits, VehicleReceiver, VehicleReceiverOptions
     from vehicle_sdk.vehicle_keys import VehicleKeys
 
     keys = VehicleKeys.generate("bench-vehicle")
+    booking = BookingKey.generate("bench-booking")
+    folder = tempfile.TemporaryDirectory()  # the phones' ride key files (one fresh key per phone process)
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
@@ -58,16 +68,23 @@ def main(argv: list[str] | None = None) -> int:
             changed.wait_for(lambda: key in events if key else len(events) > 0, timeout=timeout_s)
             return events[key]
 
+    # Every round's killed phone leaves its grant held until it expires: room for all of them.
     options = VehicleReceiverOptions(
-        keys=keys, rides=("ride-live",), listen_endpoints=(endpoint,), lease_ms=args.lease_ms, on_presence=on_presence
+        keys=keys, booking_keys=(booking.public_key,), rides=("ride-live",), listen_endpoints=(endpoint,),
+        lease_ms=args.lease_ms, on_presence=on_presence,
+        limits=CoreLimits(max_grants_per_ride=args.rounds + 1, max_grants_total=args.rounds + 1),
     )
     rounds = []
     with VehicleReceiver(options) as receiver:
-        for _ in range(args.rounds):
+        for round_index in range(args.rounds):
             known = set(receiver.grants("ride-live"))
+            ride_key = DeviceKey.generate()
+            ride_key_file = Path(folder.name) / f"ride-{round_index}.key"
+            ride_key.save(ride_key_file)
+            ticket = ticket_to_text(booking.issue("ride-live", ride_key.public_bytes, keys.vehicle_id))
             started = time.monotonic()
-            phone = subprocess.Popen([sys.executable, "-c", PHONE, "ride-live", keys.public_text, endpoint],
-                                     stdout=subprocess.PIPE, text=True)
+            phone = subprocess.Popen([sys.executable, "-c", PHONE, "ride-live", keys.public_text, endpoint,
+                                      str(ride_key_file), ticket], stdout=subprocess.PIPE, text=True)
             assert phone.stdout.readline().strip() == "up"
             deadline = time.monotonic() + 20
             while not set(receiver.grants("ride-live")) - known and time.monotonic() < deadline:
@@ -81,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             phone.kill()
             phone.wait()
             rounds.append({"picked_up_s": round(present_at - started, 3), "gone_noticed_s": round(gone_at - killed, 3)})
+    folder.cleanup()
     report = {
         "how": args.how,
         "lease_ms": args.lease_ms,

@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/receiver_load.py --phones 50 --own 5 --seconds 30
     .venv/bin/python benchmarks/receiver_load.py --phones 50 --own 5 --seconds 30 --foreign-rides
 
-A "swarm" process runs the phones (one Zenoh session; phone_sdk grants, codec and sealing; real
-100 Hz motion, one sealed batch per phone every ``--batch-samples`` samples) and the receiver runs in this process, so
+A "swarm" process runs the phones and their booking service (one Zenoh session; a ride key and a
+booking ticket per phone, phone_sdk grants, codec, sealing and sealed clock answers; real 100 Hz motion,
+one sealed batch per phone every ``--batch-samples`` samples) and the receiver runs in this process, so
 its CPU time and memory are this process's. By default every phone is on a ride the receiver
 follows (other vehicles' grants reach it and are refused; it subscribes to the batches of its own
 grants only); with ``--foreign-rides`` the other vehicles' phones are on rides it does not follow. ``--phones 0`` measures the idle receiver.
@@ -55,40 +56,48 @@ def _zenoh_config(listen: str | None = None, connect: str | None = None):
 
 
 def run_swarm(args: argparse.Namespace) -> int:
-    """The phones: grants published and served, liveliness, clock answers, one batch each per 100 ms."""
+    """The phones: grants published and served, liveliness, sealed clock answers, one batch each per 100 ms.
+
+    The swarm is also the zone's booking service: it prints its public key with ``ready``, and each
+    phone's grant carries its ticket for that phone's ride key, its ride and its vehicle.
+    """
     import zenoh
     from phone_sdk.batch import encode_batch, sequence_of
-    from phone_sdk.consent import BatchSealer, DeviceKey, create_grant
+    from phone_sdk.consent import BatchSealer, DeviceKey, answer_clock_probe, create_grant
     from phone_sdk.grid import UniformImuSeries
-    from rendezvous.v1 import clock_pb2
+    from shared_proto.booking import BookingKey
     from shared_proto.identity import vehicle_key_from_text
-    from shared_proto.keys import alive_key, clock_key, grant_key, imu_key
+    from shared_proto.keys import clock_key, grant_key, imu_key, phone_alive_key
 
     from vehicle_sdk.vehicle_keys import VehicleKeys
 
     own_vehicle = vehicle_key_from_text(args.vehicle_key)
+    booking = BookingKey.generate("bench-booking")
     session = zenoh.open(_zenoh_config(listen=args.endpoint))
     phones, entities = [], []
     for phone in range(args.phones):
         ride = _ride_of(phone, args)
         vehicle = own_vehicle if phone < args.own else VehicleKeys.generate(f"other-{phone}").public_key
-        grant = create_grant(DeviceKey.generate(), ride, vehicle, validity_minutes=10)
+        ride_key = DeviceKey.generate()
+        ticket = booking.issue(ride, ride_key.public_bytes, vehicle.vehicle_id)
+        grant = create_grant(ride_key, ride, vehicle, ticket, validity_minutes=10)
         message = grant.consent_message()
         key = grant_key(ride, grant.grant_id)
         entities.append(session.declare_queryable(key, lambda query, key=key, message=message: query.reply(key, message)))
-        entities.append(session.liveliness().declare_token(alive_key(ride, grant.grant_id.hex())))
+        entities.append(session.liveliness().declare_token(phone_alive_key(ride, grant.grant_id)))
         if phone < args.own:
-            def answer(query, ride=ride):
-                probe = clock_pb2.ClockProbe.FromString(query.payload.to_bytes())
+            def answer(query, grant=grant, key=clock_key(ride, grant.grant_id)):
                 t2 = time.time_ns()
-                reply = clock_pb2.ClockReply(probe_id=probe.probe_id, vehicle_send_utc_ns=probe.vehicle_send_utc_ns,
-                                             phone_receive_utc_ns=t2, phone_send_utc_ns=time.time_ns())
-                query.reply(clock_key(ride, own_vehicle.vehicle_id), reply.SerializeToString())
+                try:
+                    reply = answer_clock_probe(grant, query.payload.to_bytes(), t2, time.time_ns())
+                except ValueError:  # not a probe of this grant's vehicle: no answer
+                    return
+                query.reply(key, reply)
 
-            entities.append(session.declare_queryable(clock_key(ride, own_vehicle.vehicle_id), answer))
+            entities.append(session.declare_queryable(clock_key(ride, grant.grant_id), answer))
         publisher = session.declare_publisher(imu_key(ride, grant.grant_id), congestion_control=zenoh.CongestionControl.BLOCK)
         phones.append((grant, BatchSealer(grant), publisher))
-    print("ready", flush=True)
+    print(f"ready {booking.public_text}", flush=True)
     if sys.stdin.readline().strip() != "go":
         return 1
     stop = threading.Event()
@@ -140,9 +149,11 @@ def run_receiver(args: argparse.Namespace) -> int:
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
     )
     try:
-        assert swarm.stdout.readline().strip() == "ready"
+        ready, _, booking_key = swarm.stdout.readline().strip().partition(" ")
+        assert ready == "ready", ready
         rides = sorted({_ride_of(phone, args) for phone in range(args.own)}) or ["zone-0"]
-        options = VehicleReceiverOptions(keys=keys, rides=tuple(rides), connect_endpoints=(endpoint,), log_lines_per_second=0)
+        options = VehicleReceiverOptions(keys=keys, booking_keys=(booking_key,), rides=tuple(rides),
+                                         connect_endpoints=(endpoint,), log_lines_per_second=0)
         with VehicleReceiver(options) as receiver:
             deadline = time.monotonic() + 20
             while len(receiver.grants()) < args.own and time.monotonic() < deadline:
@@ -154,7 +165,9 @@ def run_receiver(args: argparse.Namespace) -> int:
             time.sleep(args.seconds)
             usage1, wall1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
             memory = _memory_kib()
-            clocks = [clock for clock in map(receiver.clock_offset, rides) if clock is not None]
+            clocks = [clock for ride in rides for grant_id in receiver.grants(ride)
+                      if (clock := receiver.clock_offset(ride, grant_id)) is not None]
+            pending_queries = receiver.pending_queries()
             swarm.send_signal(signal.SIGTERM)
             sent = json.loads(swarm.stdout.readline())
             swarm.wait(timeout=20)
@@ -175,6 +188,8 @@ def run_receiver(args: argparse.Namespace) -> int:
                 "own_batches_dropped": sum(sent[h] - own[h] for h in own),
                 "all_batches_sent": sum(sent.values()),
                 "rejections": receiver.rejection_counts(),
+                "pending_queries_at_end": pending_queries,
+                "clock_estimates": len(clocks),
                 # Phones and receiver share this machine's clock: the true offset is 0.
                 "clock_max_abs_offset_us": max((abs(c.offset_ns) / 1e3 for c in clocks), default=None),
                 "clock_max_uncertainty_us": max((c.uncertainty_ns / 1e3 for c in clocks), default=None),

@@ -32,6 +32,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from phone_sdk.consent import DeviceKey
+from shared_proto.booking import BookingKey, ticket_to_text
 from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, default_models_dir
 from vehicle_sdk.ensemble import read_models_card
 from vehicle_sdk.evaluate_command import NOT_IN_VIEW, Truth, score_folder, seconds_to_first_match
@@ -104,17 +106,24 @@ def run_demo(args: argparse.Namespace) -> int:
     rider, rider_track = choose_rider(scene / "truth.json")
     devices = sorted(p.stem for p in (scene / "imu").glob("*.csv"))
 
-    say("[2/4] keys: this vehicle and another one; one ride id per phone (the booking's job)")
+    say("[2/4] keys: this vehicle and another one; the booking's key; per phone a ride id, a fresh ride key and "
+        "the booking's ticket for it")
     keys = out / "vehicle.keys"
     other_keys = out / "other-vehicle.keys"
     vehicle_key = _keygen("demo-vehicle", keys)
     other_key = _keygen("other-vehicle", other_keys)
+    # Stands in for the booking backend: it knows its riders and vouches for each one's ride key.
+    booking = BookingKey.generate("demo-booking")
     rides = {device: secrets.token_urlsafe(16) for device in devices}
+    credentials = {device: _ride_credentials(out, device, rides[device], booking,
+                                             "demo-vehicle" if device == rider else "other-vehicle")
+                   for device in devices}
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
 
     say(f"[3/4] starting the vehicle (listening on {endpoint}) for ride {rides[rider][:6]}… of the rider ({rider})")
-    vehicle_cmd = [PYTHON, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--ride", rides[rider], "--listen", endpoint,
+    vehicle_cmd = [PYTHON, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--booking-key", booking.public_text,
+                   f"--ride={rides[rider]}", "--listen", endpoint,
                    "--recording", str(scene), "--align-to", rider, "--models", str(models), "--allow-missing-models",
                    "--results-out", str(out / "results.jsonl"), "--annotated-out", str(out / "annotated.mp4"),
                    "--timeline-png", str(out / "vehicle_timeline.png"), "--quiet"]
@@ -136,8 +145,9 @@ def run_demo(args: argparse.Namespace) -> int:
         # The rider's phone waits for its vehicle as an app would; the others' vehicles are not here.
         own = ["--vehicle-key", vehicle_key, "--wait-for-vehicle", "20"] if device == rider else ["--vehicle-key", other_key]
         phones.append(subprocess.Popen(
-            [PYTHON, "-m", "phone_sdk", "replay", str(scene / "imu" / f"{device}.csv"), "--ride", rides[device],
-             *own, "--connect", endpoint, "--linger", "2", "--no-progress"],
+            # --ride=ID: a base64url ride id may start with "-", which argparse would take for an option.
+            [PYTHON, "-m", "phone_sdk", "replay", str(scene / "imu" / f"{device}.csv"), f"--ride={rides[device]}",
+             *own, *credentials[device], "--connect", endpoint, "--linger", "2", "--no-progress"],
             stdout=open(out / f"phone-{device}.log", "w"), stderr=subprocess.STDOUT))
     say("\ndecision timeline (vehicle side; truth from the simulator, shown for you, unknown to the vehicle):")
     try:
@@ -155,6 +165,16 @@ def run_demo(args: argparse.Namespace) -> int:
         say(f"the vehicle process ended with {code}; see {out / 'vehicle.log'}")
         return 1
     return _summarise(out, scene, rider, rider_track, truth, usable, set_up_s, time.monotonic() - clock, models_line)
+
+
+def _ride_credentials(out: Path, device: str, ride_id: str, booking: BookingKey, vehicle_id: str) -> list[str]:
+    """A fresh ride key file for ``device`` and the booking's ticket for it, as replay arguments."""
+    path = out / f"ride-{device}.key"
+    path.unlink(missing_ok=True)
+    ride_key = DeviceKey.generate()
+    ride_key.save(path)
+    ticket = ticket_to_text(booking.issue(ride_id, ride_key.public_bytes, vehicle_id))
+    return ["--ride-key", str(path), "--ticket", ticket]
 
 
 def _keygen(vehicle_id: str, path: Path) -> str:

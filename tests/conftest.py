@@ -47,3 +47,23 @@ def vehicle_keygen() -> Callable[[Path, str], str]:
         return next(word for word in printed if word.startswith("rdzv-vehicle-v1:"))
 
     return make
+
+
+@pytest.fixture
+def booked_rider(tmp_path: Path) -> Callable[[str, str], tuple[str, list[str]]]:
+    """``booked_rider(ride_id, vehicle_id)``: a booking key and, for one rider of that ride in that vehicle, a
+    fresh ride key file and the booking's ticket for it. Returns the booking's public text (``--booking-key``
+    of the vehicle) and the replay's ``--ride-key FILE --ticket TEXT`` arguments."""
+    from phone_sdk.consent import DeviceKey
+    from shared_proto.booking import BookingKey, ticket_to_text
+
+    booking = BookingKey.generate("test-booking")
+
+    def book(ride_id: str, vehicle_id: str) -> tuple[str, list[str]]:
+        ride_key = DeviceKey.generate()
+        path = tmp_path / f"ride-{ride_id}-{ride_key.public_text[:8]}.key"
+        ride_key.save(path)
+        ticket = ticket_to_text(booking.issue(ride_id, ride_key.public_bytes, vehicle_id))
+        return booking.public_text, ["--ride-key", str(path), "--ticket", ticket]
+
+    return book

@@ -17,7 +17,7 @@ from vehicle_sdk.__main__ import main as vehicle_main
 
 # config key → the run command's option; lists repeat the option.
 OPTIONS = {
-    "keys": "--keys", "rides": "--ride", "rides_file": "--rides-file", "rides_poll_s": "--rides-poll-s",
+    "keys": "--keys", "booking_keys": "--booking-key", "tombstones": "--tombstones", "rides": "--ride", "rides_file": "--rides-file", "rides_poll_s": "--rides-poll-s",
     "listen": "--listen", "connect": "--connect", "zenoh_config": "--zenoh-config",
     "camera": "--camera", "video": "--video", "recording": "--recording", "models": "--models",
     "precision": "--precision", "detector": "--detector", "detect_every": "--detect-every",
@@ -37,6 +37,8 @@ def run_arguments(config: dict) -> list[str]:
         raise ConfigError(f"unknown config keys: {', '.join(unknown)}")
     if "keys" not in config:
         raise ConfigError("the config needs 'keys'")
+    if not config.get("booking_keys"):
+        raise ConfigError("the config needs 'booking_keys': the booking service's public keys (rdzv-booking-v1:...)")
     if "rides" not in config and "rides_file" not in config:
         raise ConfigError("the config needs 'rides_file' (rides booked while running) or 'rides' (fixed)")
     argv = ["run"]

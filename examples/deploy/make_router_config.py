@@ -1,5 +1,5 @@
 """Render a zenohd-style router config: TLS with client certificates (mTLS) and an ACL that lets
-each vehicle, and each ride's rider, see only the keys of its own rides.
+each vehicle, and each ride's rider, see only the keys of its own rides (under each ride's tag).
 
     python examples/deploy/make_router_config.py --listen tls/0.0.0.0:7447 --certs certs \\
         --assign vehicle-7=ride-A --assign vehicle-9=ride-B > router.json5
@@ -18,7 +18,8 @@ import json
 import sys
 from pathlib import Path
 
-from shared_proto.keys import PREFIX, check_id
+from phone_sdk.zenoh_config import MAX_ZENOH_MESSAGE_BYTES
+from shared_proto.keys import PREFIX, check_id, ride_tag
 
 # Everything the SDKs do on their ride's keys: pub/sub, queries and replies, liveliness.
 RIDE_MESSAGES = [
@@ -47,7 +48,7 @@ def router_config(listen: list[str], certs: Path, assignments: dict[str, list[st
             "messages": RIDE_MESSAGES,
             "flows": ["ingress", "egress"],
             "permission": "allow",
-            "key_exprs": [f"{PREFIX}/{ride}/**"],
+            "key_exprs": [f"{PREFIX}/{ride_tag(ride)}/**"],
         }
         for ride in rides
     ]
@@ -69,6 +70,8 @@ def router_config(listen: list[str], certs: Path, assignments: dict[str, list[st
             "unicast": {"open_timeout": 1000},
             "link": {
                 "tx": {"lease": lease_ms},
+                # A message far over the protocol's limit is never reassembled in the router's memory.
+                "rx": {"max_message_size": MAX_ZENOH_MESSAGE_BYTES},
                 "tls": {
                     "root_ca_certificate": str(certs / "ca.pem"),
                     "listen_certificate": str(certs / "router.pem"),

@@ -1,45 +1,72 @@
-"""How a rider app embeds the phone SDK: booking in, consent screen, sensor loop, three callbacks.
+"""How a rider app embeds the phone SDK: ride key and booking in, consent screen, sensor loop, three callbacks.
 
-The booking backend hands the app the ride id and the chosen vehicle's public key (out of band). The
-rider's consent screen picks what to share (acceleration, rotation rate) and for how long. From then
-on the app pushes Core Motion samples as they arrive, and hears back:
+For every ride the app makes a fresh ride key (so rides do not link to one rider) and sends its public
+half to the booking backend, which assigns a vehicle and answers with the ride id, the vehicle's public
+key and a ride ticket: the booking's signature that this key rides this ride in that vehicle (the
+vehicle refuses a grant without it). The rider's consent screen picks what to share (acceleration,
+rotation rate) and for how long. From then on the app pushes Core Motion samples as they arrive, and
+hears back:
 
-- "the vehicle has found you": a MATCH decision signed by that vehicle (verified by the SDK);
+- "the vehicle has found you": a MATCH decision sealed and signed by that vehicle (checked by the SDK);
 - "move your phone a little": the last 5 s moved too little to be matched (the paper's rule);
 - "sharing stopped": the rider cancelled (the grant is revoked, the vehicle deletes what it holds).
 
 Runnable: the sensor loop is fed from a Core-Motion-style recording in real time, standing in for
-CMMotionManager on a phone; everything else is what an app would call.
+CMMotionManager on a phone, and the booking backend is simulated in this script from a booking key
+file (``python -m shared_proto.booking keygen``), standing in for a server; everything else is what an
+app would call.
 
     python examples/rider_app/rider_app.py --ride RIDE --vehicle-key rdzv-vehicle-v1:... \\
-        --connect tcp/127.0.0.1:7447 --recording scene/imu/phone0.csv [--share-minutes 10] [--cancel-after 30]
+        --booking-key booking.key --connect tcp/127.0.0.1:7447 --recording scene/imu/phone0.csv \\
+        [--share-minutes 10] [--cancel-after 30]
 """
 
 from __future__ import annotations
 
 import argparse
+import base64
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from phone_sdk.consent import DeviceKey, parse_vehicle_key
 from phone_sdk.motion import MotionStatus
 from phone_sdk.recording import read_recording_csv
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
 from rendezvous.v1 import match_pb2
+from shared_proto.booking import BookingKey, ticket_to_text
 
 
 @dataclass(frozen=True)
 class Booking:
-    """What the booking backend gives the app once a vehicle is assigned."""
+    """What the booking backend gives the app once a vehicle is assigned to the app's ride key."""
 
     ride_id: str
     vehicle_key: str
+    ticket: str
+
+
+class SimulatedBookingBackend:
+    """STANDS IN FOR THE BOOKING BACKEND, a server: a real app never holds the booking's signing key.
+
+    It knows its riders, assigns the vehicle and signs a ride ticket for the ride key the app sent.
+    """
+
+    def __init__(self, key: BookingKey, vehicle_key: str) -> None:
+        self.key = key
+        self.vehicle_key = vehicle_key
+
+    def book(self, ride_id: str, rider_public_text: str) -> Booking:
+        """The booking of ``ride_id`` for the holder of the ride key ``rider_public_text`` (unpadded base64url)."""
+        rider = base64.urlsafe_b64decode(rider_public_text + "=" * (-len(rider_public_text) % 4))
+        vehicle_id = parse_vehicle_key(self.vehicle_key).vehicle_id
+        return Booking(ride_id, self.vehicle_key, ticket_to_text(self.key.issue(ride_id, rider, vehicle_id)))
 
 
 @dataclass(frozen=True)
 class ConsentChoice:
-    """What the rider chose on the consent screen."""
+    """What the rider chose on the consent screen (``minutes``: how long the grant lasts, at most 30)."""
 
     fields: tuple[str, ...] = ("acceleration", "rotation_rate")
     minutes: float = 10.0
@@ -62,15 +89,15 @@ class ConsoleScreen:
 
 
 class RiderApp:
-    """Owns the phone SDK's sender for one ride. Use as a context manager."""
+    """Owns the phone SDK's sender for one ride, signed with that ride's key. Use as a context manager."""
 
-    def __init__(self, booking: Booking, consent: ConsentChoice, screen: ConsoleScreen,
+    def __init__(self, booking: Booking, ride_key: DeviceKey, consent: ConsentChoice, screen: ConsoleScreen,
                  connect: tuple[str, ...] = (), listen: tuple[str, ...] = ()) -> None:
         self.screen = screen
         self.found = False
         self.sender = PhoneSender(PhoneSenderOptions(
-            ride_id=booking.ride_id, vehicle_key=booking.vehicle_key, fields=consent.fields,
-            validity_minutes=consent.minutes, connect_endpoints=connect, listen_endpoints=listen,
+            ride_id=booking.ride_id, vehicle_key=booking.vehicle_key, device_key=ride_key, ticket=booking.ticket,
+            fields=consent.fields, validity_minutes=consent.minutes, connect_endpoints=connect, listen_endpoints=listen,
             on_match=self._on_match, on_motion=self._on_motion))
 
     def _on_match(self, result: match_pb2.MatchResult) -> None:
@@ -83,7 +110,7 @@ class RiderApp:
         (self.screen.motion_ok if status.sufficient else self.screen.move_phone)(status)
 
     def on_core_motion(self, seconds_since_boot, user_acceleration_g, rotation_rate_radps) -> None:
-        """CMMotionManager's handler: pass the samples on, stamped on arrival by the SDK."""
+        """CMMotionManager's handler: pass the samples (s since boot, g, rad/s) on, stamped on arrival by the SDK."""
         self.sender.push_core_motion(seconds_since_boot, user_acceleration_g, rotation_rate_radps)
 
     def cancel(self) -> None:
@@ -102,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ride", required=True, help="ride id from the booking")
     parser.add_argument("--vehicle-key", required=True, help="the vehicle's public key from the booking")
+    parser.add_argument("--booking-key", type=Path, required=True,
+                        help="booking key file (python -m shared_proto.booking keygen) of the simulated booking backend")
     parser.add_argument("--connect", action="append", default=[], help="Zenoh endpoint (repeatable)")
     parser.add_argument("--recording", type=Path, required=True, help="Core-Motion-style CSV standing in for the sensors")
     parser.add_argument("--share-minutes", type=float, default=10.0, help="consent duration chosen by the rider")
@@ -110,7 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     recording = read_recording_csv(args.recording)
     consent = ConsentChoice(tuple(f for f in args.share.split(",") if f), args.share_minutes)
-    with RiderApp(Booking(args.ride, args.vehicle_key), consent, ConsoleScreen(), tuple(args.connect)) as app:
+    ride_key = DeviceKey.generate()  # fresh for this ride; kept in memory only, for this ride only
+    booking = SimulatedBookingBackend(BookingKey.load(args.booking_key), args.vehicle_key).book(args.ride, ride_key.public_text)
+    with RiderApp(booking, ride_key, consent, ConsoleScreen(), tuple(args.connect)) as app:
         print(f"APP: sharing {', '.join(consent.fields)} with the vehicle for {consent.minutes:g} min", flush=True)
         started = time.monotonic()
         since_boot = recording.seconds_since_boot

@@ -1,12 +1,14 @@
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 from phone_sdk.recording import write_recording_csv
 from rendezvous.v1 import match_pb2
+from shared_proto.booking import BookingKey
 
 from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
 from vehicle_sdk.vehicle_keys import VehicleKeys
@@ -26,23 +28,36 @@ def _recording(path, moving_s=6.0, still_s=7.0):
     write_recording_csv(path, seconds, np.zeros(len(seconds), np.int64) + time.time_ns(), acceleration_g, rotation)
 
 
+def _poll(predicate: Callable[[], bool], timeout_s: float) -> bool:
+    """Wait until ``predicate()`` holds (a hang guard, not a timing); returns its last value."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return predicate()
+
+
+def _app(keys: VehicleKeys, booking_key: Path, endpoint: str, csv: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(APP), "--ride", RIDE, "--vehicle-key", keys.public_text,
+                             "--booking-key", str(booking_key), "--connect", endpoint, "--recording", str(csv),
+                             "--cancel-after", "12"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
 @pytest.mark.slow
 def test_rider_app_hears_found_you_move_your_phone_and_stops_sharing(tmp_path, loopback_endpoint):
     keys = VehicleKeys.generate("vehicle-app")
+    booking = BookingKey.generate("booking-app")  # the booking backend the app's script simulates
+    booking.save(tmp_path / "booking.key")
     csv = tmp_path / "phone.csv"
     _recording(csv)
-    endpoint = loopback_endpoint
-    options = VehicleReceiverOptions(keys=keys, rides=(RIDE,), listen_endpoints=(endpoint,))
+    options = VehicleReceiverOptions(keys=keys, booking_keys=(booking.public_text,), rides=(RIDE,), listen_endpoints=(loopback_endpoint,))
     with VehicleReceiver(options) as receiver:
-        app = subprocess.Popen([sys.executable, str(APP), "--ride", RIDE, "--vehicle-key", keys.public_text,
-                                "--connect", endpoint, "--recording", str(csv), "--cancel-after", "12"],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        app = _app(keys, tmp_path / "booking.key", loopback_endpoint, csv)
         try:
-            deadline = time.monotonic() + 20
-            while not receiver.grants(RIDE) and time.monotonic() < deadline:
-                time.sleep(0.1)
+            assert _poll(lambda: bool(receiver.grants(RIDE)), 20), receiver.rejection_counts()
             grant = receiver.grants(RIDE)[0]
-            time.sleep(1.0)
+            # The phone declares its match subscriber before its liveliness token: once the vehicle sees the
+            # phone, a result put on match/{grant} reaches it.
+            assert _poll(lambda: receiver.phone_present(RIDE, grant), 10)
             receiver.publish_result(RIDE, grant, match_pb2.DECISION_MATCH, track_id=3, confidence=0.9,
                                     window_start_utc_ns=time.time_ns() - 5_000_000_000, window_end_utc_ns=time.time_ns())
             output, _ = app.communicate(timeout=40)
@@ -53,7 +68,24 @@ def test_rider_app_hears_found_you_move_your_phone_and_stops_sharing(tmp_path, l
         assert "the vehicle has found you (confidence 0.90)" in output
         assert "move your phone a little" in output
         assert "sharing stopped" in output
-        deadline = time.monotonic() + 5
-        while receiver.grants(RIDE) and time.monotonic() < deadline:
-            time.sleep(0.1)
+        assert _poll(lambda: receiver.grants(RIDE) == [], 5)
+        assert receiver.rejection_counts().get("unbooked", 0) == 0
+
+
+@pytest.mark.slow
+def test_a_vehicle_that_does_not_trust_the_booking_refuses_the_app_as_unbooked(tmp_path, loopback_endpoint):
+    keys = VehicleKeys.generate("vehicle-app")
+    BookingKey.generate("booking-app").save(tmp_path / "booking.key")
+    csv = tmp_path / "phone.csv"
+    _recording(csv, moving_s=2.0, still_s=0.0)
+    other_booking = BookingKey.generate("booking-other").public_text
+    options = VehicleReceiverOptions(keys=keys, booking_keys=(other_booking,), rides=(RIDE,), listen_endpoints=(loopback_endpoint,))
+    with VehicleReceiver(options) as receiver:
+        app = _app(keys, tmp_path / "booking.key", loopback_endpoint, csv)
+        try:
+            assert _poll(lambda: receiver.rejection_counts().get("unbooked", 0) >= 1, 20), receiver.rejection_counts()
+            output, _ = app.communicate(timeout=40)
+        finally:
+            app.kill()
+        assert app.returncode == 0, output
         assert receiver.grants(RIDE) == []

@@ -35,12 +35,16 @@ def test_round_trip_within_half_a_count():
     assert np.abs(decoded.rotation_rate_radps - series.rotation_rate_radps).max() <= ROTATION_RATE_SCALE_RADPS / 2 + 1e-12
 
 
-def test_the_golden_vector_decodes_as_the_proto_describes():
+def test_the_golden_vectors_decode_as_the_proto_describes_padded_or_not():
     vector = next(v for v in load() if v.name == "imu_batch")
     decoded = decode_batch(vector.encoded)
     # Counts 120, -340, 0 then deltas 3, -2, 1: sample 1 is (123, -342, 1) counts.
     assert np.allclose(decoded.acceleration_mps2[1], np.array([123, -342, 1]) * np.float32(0.001))
     assert decoded.gap.tolist() == [False, False, True, False]  # gap_mask 0x04: bit 2
+    padded = decode_batch(next(v for v in load() if v.name == "imu_batch_padded").encoded)
+    assert padded.sequence == decoded.sequence and padded.start_utc_ns == decoded.start_utc_ns
+    assert np.array_equal(padded.acceleration_mps2, decoded.acceleration_mps2) and np.array_equal(padded.gap, decoded.gap)
+    assert np.array_equal(padded.rotation_rate_radps, decoded.rotation_rate_radps)
 
 
 def test_fields_not_granted_are_never_encoded():

@@ -5,14 +5,15 @@ from hypothesis import strategies as st
 
 from phone_sdk.batch import ACCELERATION_SCALE_MPS2, Batcher, decode_batch
 from phone_sdk.checks import ClockError, LikelyUnitsError
-from phone_sdk.consent import BatchSealer, DeviceKey, create_grant, open_batch_key, open_sealed_batch
+from phone_sdk.consent import BatchSealer, open_sealed_batch
 from phone_sdk.grid import SAMPLE_PERIOD_NS, concatenate
 from phone_sdk.pipeline import ImuPipeline, PipelineOptions, join_runs, process_csv, process_recording
 from phone_sdk.recording import read_recording_csv, read_tyrex_ios, real_recordings, write_recording_csv
 from phone_sdk.samples import STANDARD_GRAVITY_MPS2
-from rendezvous.v1 import consent_pb2
+from shared_proto.contract import PADDED_BATCH_BYTES
 
 from .conftest import SWINGING, TEXTING
+from .wire import batch_key, booked_grant
 
 BOOT_UTC = 1_796_000_000_000_000_000
 
@@ -96,11 +97,13 @@ def test_every_real_recording_goes_through_the_whole_pipeline(real_imu_dir, name
     spread = np.linalg.norm(series.acceleration_mps2, axis=1).std()
     assert 0.05 < spread < 10  # hand-held motion: well above the 0.02 m/s² "insufficient" line
     # On through batching, sealing, opening and decoding: the vehicle gets the series back.
-    grant = create_grant(DeviceKey.generate(), "ride-real", vehicle.text, now_utc_ns=series.start_utc_ns)
+    grant = booked_grant(vehicle, "ride-real", now_utc_ns=series.start_utc_ns)
     batcher, sealer = Batcher(grant.not_before_utc_ns, grant.fields), BatchSealer(grant)
-    batch_key = open_batch_key(consent_pb2.ConsentGrant.FromString(grant.signed_grant.grant), vehicle.encryption_private)
     sealed = [sealer.seal(batch).SerializeToString() for batch in batcher.push(series) + batcher.flush()]
-    decoded = [decode_batch(open_sealed_batch(payload, batch_key, "ride-real")) for payload in sealed]
+    key = batch_key(vehicle, grant)
+    opened = [open_sealed_batch(payload, key, "ride-real") for payload in sealed]
+    assert {batch.ByteSize() for batch in opened} <= set(PADDED_BATCH_BYTES)
+    decoded = [decode_batch(batch) for batch in opened]
     assert sum(len(batch) for batch in decoded) == len(series)
     received = np.concatenate([batch.acceleration_mps2 for batch in decoded])
     assert np.abs(received - series.acceleration_mps2).max() <= ACCELERATION_SCALE_MPS2 / 2 + 1e-9

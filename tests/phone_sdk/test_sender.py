@@ -5,6 +5,7 @@ The two-process tests (phone process and subscriber process) are in test_sender_
 
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -12,16 +13,33 @@ import zenoh
 
 from phone_sdk.batch import decode_batch
 from phone_sdk.checks import ChunkError, LikelyUnitsError
-from phone_sdk.consent import InvalidVehicleKeyError, open_batch_key, open_sealed_batch
+from phone_sdk.consent import ConsentError, DeviceKey, InvalidVehicleKeyError, open_sealed_batch
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
-from rendezvous.v1 import clock_pb2, consent_pb2, match_pb2
+from rendezvous.v1 import clock_pb2, consent_pb2
 from shared_proto import contract
-from shared_proto.keys import clock_key, match_key
+from shared_proto.keys import match_key
+from shared_proto.sealing import open_sealed, seal_bytes
 
 from .conftest import Vehicle, free_port, zenoh_peer
+from .wire import opened_grant, sealed_result, ticket_for
 
 pytestmark = pytest.mark.slow
 RIDE = "ride-sender-1"
+
+
+def _options(vehicle: Vehicle, **overrides) -> PhoneSenderOptions:
+    """Options for a sender on RIDE with a fresh ride key and its booking ticket."""
+    device_key = DeviceKey.generate()
+    values = dict(ride_id=RIDE, vehicle_key=vehicle.text, device_key=device_key, ticket=ticket_for(device_key, RIDE, vehicle))
+    return PhoneSenderOptions(**(values | overrides))
+
+
+def _poll(predicate: Callable[[], bool], timeout_s: float = 10.0) -> bool:
+    """Wait until ``predicate()`` holds (a hang guard, not a timing); returns its last value."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return predicate()
 
 
 @pytest.fixture
@@ -29,15 +47,8 @@ def link(vehicle):
     """A PhoneSender listening on a fresh port and a vehicle session connected to it."""
     port = free_port()
     heard = {"matches": [], "motion": []}
-    options = PhoneSenderOptions(
-        ride_id=RIDE,
-        vehicle_key=vehicle.text,
-        listen_endpoints=(f"tcp/127.0.0.1:{port}",),
-        history_s=2.0,
-        on_match=heard["matches"].append,
-        on_motion=heard["motion"].append,
-    )
-    sender = PhoneSender(options)
+    sender = PhoneSender(_options(vehicle, listen_endpoints=(f"tcp/127.0.0.1:{port}",), history_s=2.0,
+                                  on_match=heard["matches"].append, on_motion=heard["motion"].append))
     session = zenoh_peer(connect=f"tcp/127.0.0.1:{port}")
     _wait_for_the_phone(session, sender)
     yield sender, session, heard
@@ -75,27 +86,47 @@ def _receipts(times) -> np.ndarray:
     return (time.time_ns() + (times - times[0]) * 1e9 + 1e6).astype(np.int64)
 
 
-def test_grant_is_put_and_served_then_replaced_by_the_revocation(link):
+def _replies(session: zenoh.Session, key: str, payload: bytes | None = None, timeout_s: float = 2.0) -> list[bytes]:
+    return [
+        r.ok.payload.to_bytes()
+        for r in session.get(key, payload=payload, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE)
+        if r.ok is not None
+    ]
+
+
+def _probe(sender: PhoneSender, probe_id: int, challenge: bytes, key: bytes | None = None) -> bytes:
+    """A ClockProbe sealed as the vehicle seals it (under the grant's key unless ``key`` is given)."""
+    grant = sender.grant
+    probe = clock_pb2.ClockProbe(probe_id=probe_id, vehicle_send_utc_ns=123, challenge=challenge).SerializeToString()
+    return seal_bytes(contract.SEAL_CLOCK_PROBE, key or grant.batch_key, grant.ride_id, grant.grant_id, probe)
+
+
+def test_grant_is_put_and_served_sealed_then_replaced_by_the_sealed_revocation(link, vehicle):
     sender, session, _ = link
-    replies = [r.ok.payload.to_bytes() for r in session.get(sender.grant_key, timeout=2.0) if r.ok is not None]
-    assert replies == [sender.grant.consent_message()]
+    [reply] = _replies(session, sender.grant_key)
+    assert opened_grant(vehicle, reply, RIDE, sender.grant.grant_id) == sender.grant.signed_grant
     sender.revoke()
-    replies = [r.ok.payload.to_bytes() for r in session.get(sender.grant_key, timeout=2.0) if r.ok is not None]
-    assert consent_pb2.ConsentMessage.FromString(replies[0]).WhichOneof("body") == "revocation"
+    [reply] = _replies(session, sender.grant_key)
+    message = consent_pb2.ConsentMessage.FromString(reply)
+    assert message.WhichOneof("body") == "sealed_revocation"
+    grant = sender.grant
+    signed = consent_pb2.SignedRevocation.FromString(
+        open_sealed(contract.SEAL_REVOCATION, grant.batch_key, RIDE, grant.grant_id, message.sealed_revocation))
+    assert consent_pb2.Revocation.FromString(signed.revocation).grant_id == grant.grant_id
     assert sender.push_core_motion(*_walk(1.0), _receipts(_walk(1.0)[0])) == 0
+    assert _replies(session, sender.imu_key) == []
 
 
-def test_history_serves_the_recent_sealed_batches_oldest_first(link, vehicle):
+def test_history_serves_the_recent_sealed_padded_batches_oldest_first(link, vehicle):
     sender, session, _ = link
     times, user_g, rotation = _walk(5.0)
     _push_live(sender, times, user_g, rotation, _receipts(times))
-    replies = [
-        r.ok.payload.to_bytes()
-        for r in session.get(sender.imu_key, timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE)
-        if r.ok is not None
-    ]
-    key = open_batch_key(consent_pb2.ConsentGrant.FromString(sender.grant.signed_grant.grant), vehicle.encryption_private)
-    batches = [decode_batch(open_sealed_batch(reply, key, RIDE)) for reply in replies]
+    replies = _replies(session, sender.imu_key)
+    key = consent_pb2.ConsentGrant.FromString(opened_grant(vehicle, _replies(session, sender.grant_key)[0], RIDE,
+                                                           sender.grant.grant_id).grant).batch_key
+    opened = [open_sealed_batch(reply, key, RIDE) for reply in replies]
+    assert {batch.ByteSize() for batch in opened} <= set(contract.PADDED_BATCH_BYTES)
+    batches = [decode_batch(batch) for batch in opened]
     sequences = [batch.sequence for batch in batches]
     assert sequences == sorted(sequences) and len(set(sequences)) == len(sequences)
     # history_s = 2: about 2 s of the 5 s pushed (plus the batch that reaches back past it).
@@ -104,41 +135,93 @@ def test_history_serves_the_recent_sealed_batches_oldest_first(link, vehicle):
     assert sender.stats.history_replies == 1
 
 
-def test_clock_probes_are_answered_and_garbage_counted(link, vehicle):
+def test_sealed_clock_probes_are_answered_sealed_and_others_counted(link):
     sender, session, _ = link
-    key = clock_key(RIDE, vehicle.public.vehicle_id)
-    probe = clock_pb2.ClockProbe(probe_id=77, vehicle_send_utc_ns=123)
-    replies = [r.ok for r in session.get(key, payload=probe.SerializeToString(), timeout=2.0) if r.ok is not None]
-    answer = clock_pb2.ClockReply.FromString(replies[0].payload.to_bytes())
-    assert answer.probe_id == 77 and answer.vehicle_send_utc_ns == 123
+    grant = sender.grant
+    challenge = bytes(range(40, 56))
+    [reply] = _replies(session, sender.clock_key, _probe(sender, 77, challenge))
+    answer = clock_pb2.ClockReply.FromString(open_sealed(contract.SEAL_CLOCK_REPLY, grant.batch_key, RIDE, grant.grant_id, reply))
+    assert (answer.probe_id, answer.vehicle_send_utc_ns, answer.challenge) == (77, 123, challenge)
     assert answer.phone_receive_utc_ns <= answer.phone_send_utc_ns
     assert abs(answer.phone_send_utc_ns - time.time_ns()) < 5e9
-    list(session.get(key, payload=b"\xff\xff\xff", timeout=0.5))
-    assert sender.rejections["clock_probe_malformed"] == 1
+    unsealed = clock_pb2.ClockProbe(probe_id=78, vehicle_send_utc_ns=123, challenge=challenge).SerializeToString()
+    for payload in (b"\xff\xff\xff", unsealed, _probe(sender, 79, challenge, key=bytes(32))):
+        assert _replies(session, sender.clock_key, payload, timeout_s=0.5) == []
+    assert _replies(session, sender.clock_key, None, timeout_s=0.5) == []
+    assert _replies(session, sender.clock_key, b"\x00" * (contract.MAX_MESSAGE_BYTES + 1), timeout_s=0.5) == []
+    assert sender.rejections["clock_probe_unsealed"] == 3
+    assert sender.rejections["clock_probe_malformed"] == 2
+    assert sender.stats.clock_replies == 1
 
 
-def _signed(vehicle: Vehicle, sender: PhoneSender, signer=None, **overrides) -> bytes:
-    fields = dict(ride_id=RIDE, vehicle_id=vehicle.public.vehicle_id, grant_id=sender.grant.grant_id, decision=match_pb2.DECISION_MATCH, track_id=12, confidence=0.93)
-    fields.update(overrides)
-    result = match_pb2.MatchResult(**fields).SerializeToString()
-    signature = (signer or vehicle.signing_private).sign(contract.signing_input(contract.MATCH_CONTEXT, result))
-    return match_pb2.SignedMatchResult(result=result, signature=signature).SerializeToString()
-
-
-def test_only_verified_match_results_reach_the_app(link, vehicle):
+def test_only_fresh_results_sealed_and_signed_for_this_grant_reach_the_app(link, vehicle):
     sender, session, heard = link
-    publisher = session.declare_publisher(match_key(RIDE, vehicle.public.vehicle_id))
-    publisher.put(_signed(vehicle, sender))
-    publisher.put(_signed(vehicle, sender, signer=Vehicle.generate().signing_private))
-    publisher.put(_signed(vehicle, sender, grant_id=bytes(16)))
-    publisher.put(b"not a message")
-    deadline = time.monotonic() + 3
-    while sum(sender.rejections[k] for k in ("match_bad_signature", "match_other_grant", "match_malformed")) < 3 and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert [result.track_id for result in heard["matches"]] == [12]
-    assert sender.rejections["match_bad_signature"] == 1
-    assert sender.rejections["match_other_grant"] == 1
-    assert sender.rejections["match_malformed"] == 1
+    grant = sender.grant
+    publisher = session.declare_publisher(match_key(RIDE, grant.grant_id))
+    genuine = sealed_result(vehicle, grant, track_id=12, sequence=50)
+    payloads = [
+        genuine,
+        genuine,  # replayed
+        sealed_result(vehicle, grant, track_id=13, sequence=49),
+        sealed_result(vehicle, grant, signer=Vehicle.generate(vehicle.public.vehicle_id), sequence=60),
+        sealed_result(vehicle, grant, grant_id=bytes(16), sequence=61),
+        sealed_result(vehicle, grant, seal_key=bytes(32), sequence=62),
+        sealed_result(vehicle, grant, window_end_utc_ns=grant.not_after_utc_ns + 10**11, sequence=63),
+        b"not a message",
+        sealed_result(vehicle, grant, track_id=14, sequence=51),
+    ]
+    for payload in payloads:
+        publisher.put(payload)
+    assert _poll(lambda: sender.stats.matches_delivered + sum(
+        count for reason, count in sender.rejections.items() if reason.startswith("match_")) == len(payloads))
+    assert [result.track_id for result in heard["matches"]] == [12, 14]
+    assert {reason: count for reason, count in sender.rejections.items() if reason.startswith("match_")} == {
+        "match_stale": 2, "match_bad_signature": 1, "match_other_grant": 1, "match_unsealed": 2, "match_outside_grant": 1}
+
+
+def test_nothing_on_the_wire_names_the_ride_the_vehicle_the_rider_or_the_grant(link, vehicle):
+    """A sniffer subscribed to ``**``, asking every queryable and watching every token sees only tags,
+    grant ids and sealed bytes."""
+    sender, session, _ = link
+    seen: list[tuple[str, bytes]] = []
+    lock = threading.Lock()
+
+    def record(sample: zenoh.Sample) -> None:
+        with lock:
+            seen.append((str(sample.key_expr), sample.payload.to_bytes()))
+
+    sniffers = [session.declare_subscriber("**", record), session.liveliness().declare_subscriber("**", record, history=True)]
+    times, user_g, rotation = _walk(3.0)
+    _push_live(sender, times, user_g, rotation, _receipts(times))
+    session.put(match_key(RIDE, sender.grant.grant_id), sealed_result(vehicle, sender.grant))
+    for reply in session.get("**", timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE):
+        if reply.ok is not None:
+            record(reply.ok)
+    [reply] = _replies(session, sender.clock_key, _probe(sender, 1, bytes(16)))
+    seen.append((sender.clock_key, reply))
+    sender.revoke()
+    assert _poll(lambda: any(consent_pb2.ConsentMessage.FromString(p).WhichOneof("body") == "sealed_revocation"
+                             for k, p in list(seen) if "/grant/" in k))
+    for sniffer in sniffers:
+        sniffer.undeclare()
+    grant = consent_pb2.ConsentGrant.FromString(sender.grant.signed_grant.grant)
+    secrets = {
+        "ride id": RIDE.encode(),
+        "vehicle id": vehicle.public.vehicle_id.encode(),
+        "vehicle encryption key": vehicle.public.encryption_key_x25519,
+        "vehicle signing key": vehicle.public.signing_key_ed25519,
+        "rider key": grant.rider_public_key_ed25519,
+        "batch key": grant.batch_key,
+        "ticket": grant.ticket.ticket,
+        "ticket signature": grant.ticket.signature,
+        "grant signature": sender.grant.signed_grant.signature,
+        "validity": consent_pb2.ConsentGrant(not_before_utc_ns=grant.not_before_utc_ns, not_after_utc_ns=grant.not_after_utc_ns).SerializeToString(),
+    }
+    kinds = {key.split("/")[4] for key, _ in seen}
+    assert kinds == {"grant", "imu", "match", "clock", "alive"}, kinds
+    leaks = [(what, key) for key, payload in seen for what, secret in secrets.items() if secret in payload or secret in key.encode()]
+    assert leaks == []
+    assert all(RIDE not in key and vehicle.public.vehicle_id not in key for key, _ in seen)
 
 
 def test_motion_sufficiency_reaches_the_app(link):
@@ -177,15 +260,24 @@ def test_bad_input_is_typed_or_counted_and_the_stream_goes_on(link):
 
 
 @pytest.mark.parametrize("key", ["", "rdzv-vehicle-v1:AAAA", "ssh-ed25519 AAAA"])
-def test_a_vehicle_key_that_is_not_a_key_fails_before_anything_opens(key):
+def test_a_vehicle_key_that_is_not_a_key_fails_before_anything_opens(vehicle, key):
     with pytest.raises(InvalidVehicleKeyError):
-        PhoneSenderOptions(ride_id=RIDE, vehicle_key=key)
+        _options(vehicle, vehicle_key=key)
+
+
+def test_a_ticket_that_is_not_this_ride_keys_fails_before_anything_opens(vehicle):
+    with pytest.raises(ConsentError):
+        PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text, device_key=DeviceKey.generate(), ticket="rdzv-ticket-v1:AAAA")
+    with pytest.raises(ConsentError):
+        PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text, device_key=DeviceKey.generate(),
+                           ticket=ticket_for(DeviceKey.generate(), RIDE, vehicle))
 
 
 def test_callbacks_run_while_the_app_pushes(link):
     sender, session, _ = link
     times, user_g, rotation = _walk(3.0)
     received = _receipts(times)
+
     def push_paced() -> None:
         for start in range(0, len(times), 10):
             rows = slice(start, start + 10)
@@ -196,7 +288,7 @@ def test_callbacks_run_while_the_app_pushes(link):
     pusher.start()
     probes = 0
     while pusher.is_alive() or probes == 0:
-        probes += len(list(session.get(clock_key(RIDE, sender.grant.vehicle.vehicle_id), payload=clock_pb2.ClockProbe(probe_id=1).SerializeToString(), timeout=1.0)))
+        probes += len(_replies(session, sender.clock_key, _probe(sender, probes + 1, bytes(16)), timeout_s=1.0))
     pusher.join()
     assert probes >= 1 and sender.stats.clock_replies == probes
 
@@ -214,7 +306,7 @@ def test_android_samples_are_sent_too(link):
 
 def test_nothing_is_sent_past_the_grant_expiry(vehicle):
     now = time.time_ns()
-    with PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text, validity_minutes=1, now_utc_ns=lambda: now)) as sender:
+    with PhoneSender(_options(vehicle, validity_minutes=1, now_utc_ns=lambda: now)) as sender:
         times, user_g, rotation = _walk(3.0)
         # Receipt times 59 s after the grant began: only the first second fits in its minute.
         received = (now + 59e9 + (times - times[0]) * 1e9).astype(np.int64)
@@ -231,14 +323,14 @@ def test_a_failing_app_callback_does_not_stop_the_stream(vehicle):
     def broken(status):
         raise RuntimeError("app bug")
 
-    with PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text, on_motion=broken)) as sender:
+    with PhoneSender(_options(vehicle, on_motion=broken)) as sender:
         times, user_g, rotation = _walk(8.0)
         _push_live(sender, times, user_g, rotation, _receipts(times))
         assert sender.motion.status is not None and sender.stats.batches_sent >= 35
 
 
 def test_close_releases_the_session_even_when_the_buffered_samples_are_refused(vehicle):
-    sender = PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle.text))
+    sender = PhoneSender(_options(vehicle))
     times = 10.0 + 0.01 * np.arange(400)
     refused = 0
     for i in range(400):  # m/s² passed as g, one sample at a time, as a buggy app would

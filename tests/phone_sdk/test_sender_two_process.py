@@ -11,12 +11,16 @@ import pytest
 from cryptography.hazmat.primitives import serialization
 
 from phone_sdk.batch import ACCELERATION_SCALE_MPS2, ROTATION_RATE_SCALE_RADPS
+from phone_sdk.consent import DeviceKey
 from phone_sdk.grid import SAMPLE_PERIOD_NS
 from phone_sdk.pipeline import process_csv
 from phone_sdk.recording import write_recording_csv
 from phone_sdk.samples import STANDARD_GRAVITY_MPS2
+from shared_proto.booking import ticket_to_text
+from shared_proto.contract import PADDED_BATCH_BYTES
 
 from .conftest import free_port
+from .wire import ticket_for
 
 pytestmark = pytest.mark.slow
 SUBSCRIBER = Path(__file__).with_name("zenoh_subscriber.py")
@@ -40,13 +44,18 @@ def _secret_hex(vehicle) -> str:
 
 def _subscriber(vehicle, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, str(SUBSCRIBER), "--ride", RIDE, "--vehicle-id", vehicle.public.vehicle_id, "--vehicle-secret", _secret_hex(vehicle), "--out", str(out), "--timeout", "40", *extra]
+        [sys.executable, str(SUBSCRIBER), "--ride", RIDE, "--vehicle-secret", _secret_hex(vehicle), "--out", str(out), "--timeout", "40", *extra]
     )
 
 
 def _phone(vehicle, recording: Path, *extra: str) -> subprocess.Popen:
+    """``python -m phone_sdk replay`` with a fresh ride key file (beside the recording) and its booking ticket."""
+    device_key = DeviceKey.generate()
+    ride_key = recording.with_name(f"ride-{device_key.public_bytes.hex()[:8]}.key")
+    device_key.save(ride_key)
     return subprocess.Popen(
-        [sys.executable, "-m", "phone_sdk", "replay", str(recording), "--ride", RIDE, "--vehicle-key", vehicle.text, "--no-progress", *extra],
+        [sys.executable, "-m", "phone_sdk", "replay", str(recording), "--ride", RIDE, "--vehicle-key", vehicle.text,
+         "--ride-key", str(ride_key), "--ticket", ticket_to_text(ticket_for(device_key, RIDE, vehicle)), "--no-progress", *extra],
         stdout=subprocess.PIPE,
         text=True,
     )
@@ -93,6 +102,7 @@ def test_every_sample_arrives_once_in_order_equal_to_offline_and_only_for_the_ri
     assert _contiguous(live, seen["samples"])
     assert seen["wrong_key_opened"] is False and seen["wrong_batch_key_opened"] is False
     assert seen["clock_replies"] == 1
+    assert seen["padded_bytes"] and set(seen["padded_bytes"]) <= set(PADDED_BATCH_BYTES)
 
     # What arrived is the offline pipeline's output, sample for sample (quantised by the codec),
     # later by a whole number of grid periods: the replay moves the recording to now, after the

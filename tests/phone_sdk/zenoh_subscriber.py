@@ -1,10 +1,11 @@
 """A vehicle-side subscriber process for the phone SDK's two-process tests (not a test module).
 
-Listens (or connects) on loopback, follows one ride: takes the grant, opens its batch key with the
-vehicle's X25519 secret, subscribes to the sealed batches, and queries the phone's history once
-it has the grant. Writes what it saw as JSON: every sequence in arrival order, the decoded
-samples, and whether a wrong key could open anything. Exits when the phone's liveliness token
-goes away (or at --timeout).
+Listens (or connects) on loopback, follows one ride: takes the sealed grant, opens it (and so its
+batch key) with the vehicle's X25519 secret, subscribes to the sealed batches, probes the phone's clock
+with a sealed probe and queries the phone's history once it has the grant. Writes what it saw as
+JSON: every sequence in arrival order, the decoded samples, the padded size of every batch, and
+whether a wrong key could open anything. Exits when the phone's liveliness token goes away (or at
+--timeout).
 
     python tests/phone_sdk/zenoh_subscriber.py --listen tcp/127.0.0.1:PORT --ride R --vehicle-secret HEX --out F
 """
@@ -23,10 +24,12 @@ import zenoh
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
 from phone_sdk.batch import decode_batch
-from phone_sdk.consent import ConsentError, open_batch_key, open_sealed_batch
+from phone_sdk.consent import ConsentError, open_sealed_batch
 from phone_sdk.zenoh_config import session_config
 from rendezvous.v1 import clock_pb2, consent_pb2, imu_pb2
+from shared_proto.contract import CHALLENGE_BYTES, SEAL_CLOCK_PROBE, SEAL_CLOCK_REPLY
 from shared_proto.keys import clock_key, ride_wildcard
+from shared_proto.sealing import SealError, open_grant, open_sealed, seal_bytes
 
 
 def main() -> int:
@@ -34,7 +37,6 @@ def main() -> int:
     parser.add_argument("--listen", action="append", default=[])
     parser.add_argument("--connect", action="append", default=[])
     parser.add_argument("--ride", required=True)
-    parser.add_argument("--vehicle-id", default="vehicle-7")
     parser.add_argument("--vehicle-secret", required=True, help="X25519 private key, hex")
     parser.add_argument("--out", required=True)
     parser.add_argument("--timeout", type=float, default=60.0)
@@ -51,17 +53,19 @@ def main() -> int:
 
     def on_grant(sample: zenoh.Sample) -> None:
         message = consent_pb2.ConsentMessage.FromString(sample.payload.to_bytes())
-        if message.WhichOneof("body") != "grant":
+        if message.WhichOneof("body") != "sealed_grant":
             return
-        grant = consent_pb2.ConsentGrant.FromString(message.grant.grant)
+        grant_id = bytes.fromhex(str(sample.key_expr).rsplit("/", 1)[1])
+        signed = consent_pb2.SignedGrant.FromString(open_grant(message.sealed_grant, secret, args.ride, grant_id))
+        grant = consent_pb2.ConsentGrant.FromString(signed.grant)
         with lock:
             if state["grant"] is None:
                 state["grant"] = grant
-                state["key"] = open_batch_key(grant, secret)
+                state["key"] = grant.batch_key
                 try:
-                    open_batch_key(grant, X25519PrivateKey.generate())
+                    open_grant(message.sealed_grant, X25519PrivateKey.generate(), args.ride, grant_id)
                     state["wrong_key_opened"] = True
-                except ConsentError:
+                except SealError:
                     state["wrong_key_opened"] = False
         got_grant.set()
 
@@ -88,14 +92,21 @@ def main() -> int:
             if reply.ok is not None:
                 on_grant(reply.ok)
     clock_replies = 0
-    if got_grant.is_set():
+    # The phone declares its liveliness token after its queryables: once the token is seen, a probe and a
+    # history query reach them (a grant fetched from the grant queryable can arrive before the others are declared).
+    if got_grant.is_set() and alive_seen.wait(timeout=max(0.0, deadline - time.monotonic())):
         # The clock probe first: it is answered at once, while a short replay's phone may be gone by the time the
         # history query below has collected its replies.
-        probe = clock_pb2.ClockProbe(probe_id=9, vehicle_send_utc_ns=time.time_ns())
-        for reply in session.get(clock_key(args.ride, args.vehicle_id), payload=probe.SerializeToString(), timeout=2.0):
+        grant = state["grant"]
+        challenge = os.urandom(CHALLENGE_BYTES)
+        probe = clock_pb2.ClockProbe(probe_id=9, vehicle_send_utc_ns=time.time_ns(), challenge=challenge).SerializeToString()
+        sealed_probe = seal_bytes(SEAL_CLOCK_PROBE, grant.batch_key, args.ride, grant.grant_id, probe)
+        for reply in session.get(clock_key(args.ride, grant.grant_id), payload=sealed_probe, timeout=2.0):
             if reply.ok is not None:
-                answer = clock_pb2.ClockReply.FromString(reply.ok.payload.to_bytes())
-                clock_replies += answer.probe_id == 9 and answer.phone_send_utc_ns >= answer.phone_receive_utc_ns
+                plaintext = open_sealed(SEAL_CLOCK_REPLY, grant.batch_key, args.ride, grant.grant_id, reply.ok.payload.to_bytes())
+                answer = clock_pb2.ClockReply.FromString(plaintext)
+                clock_replies += (answer.probe_id == 9 and answer.challenge == challenge
+                                  and answer.phone_send_utc_ns >= answer.phone_receive_utc_ns)
         # Every history reply carries the same key: Zenoh's default consolidation would keep one.
         for reply in session.get(ride_wildcard(args.ride, "imu"), timeout=2.0, consolidation=zenoh.ConsolidationMode.NONE):
             if reply.ok is not None:
@@ -115,6 +126,7 @@ def main() -> int:
         "wrong_key_opened": state["wrong_key_opened"],
         "wrong_batch_key_opened": False,
         "clock_replies": clock_replies,
+        "padded_bytes": [],
     }
     for source, received_ns, payload in state["pending"]:
         sealed = imu_pb2.SealedBatch.FromString(payload)
@@ -125,6 +137,7 @@ def main() -> int:
         except ConsentError:
             pass
         decoded = decode_batch(batch)
+        record["padded_bytes"].append(batch.ByteSize())
         record[source].append({"sequence": sealed.sequence, "received_ns": received_ns, "first_sample_utc_ns": decoded.start_utc_ns})
         record["samples"][str(sealed.sequence)] = {
             "start_utc_ns": decoded.start_utc_ns,

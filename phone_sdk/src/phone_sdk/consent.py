@@ -1,11 +1,11 @@
-"""Selective consent, exactly as docs/protocol.md fixes it: device key, grants, revocations, sealing.
+"""Selective consent, exactly as docs/protocol.md fixes it: ride keys, grants, revocations, sealing.
 
-Pure functions over keys and messages (no Zenoh). The rider's device key (Ed25519) signs a grant
-for one ride, one vehicle, a chosen set of fields and a few minutes; the grant carries a fresh
-32-byte batch key sealed to that vehicle's X25519 key with HPKE; every batch is encrypted under
-it with ChaCha20-Poly1305, ride, grant and sequence bound in as associated data. The inverse
-operations (:func:`open_batch_key`, :func:`open_sealed_batch`) are here too, so both ends use
-one implementation of the layout.
+Pure functions over keys and messages (no Zenoh). The rider's *ride key* (Ed25519, fresh for every ride,
+so rides do not link) signs a grant for one ride, one vehicle, a chosen set of fields and a few
+minutes; the grant carries the booking service's ticket for that ride key and a fresh 32-byte batch
+key, and travels only sealed to the vehicle (HPKE). Batches are encrypted under the batch key with
+ChaCha20-Poly1305, ride, grant and sequence bound in and padded to a few fixed sizes; revocations,
+clock replies and match results are sealed under it too (:mod:`shared_proto.sealing`).
 """
 
 from __future__ import annotations
@@ -14,18 +14,22 @@ import math
 import os
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from cryptography.exceptions import InvalidSignature, InvalidTag
-from cryptography.hazmat.primitives import hpke, serialization
+from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
-from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey, X25519PublicKey
+from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PublicKey
 from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
 from google.protobuf.message import DecodeError
 
-from rendezvous.v1 import common_pb2, consent_pb2, imu_pb2, match_pb2
+from rendezvous.v1 import booking_pb2, clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2
 from shared_proto import contract
+from shared_proto.booking import TicketError, ticket_from_text
 from shared_proto.identity import InvalidVehicleKeyError, check_vehicle_key, vehicle_key_from_text
+from shared_proto.key_files import KeyFileError, b64, read_key_file, unb64, write_key_file
 from shared_proto.keys import check_id
+from shared_proto.sealing import SealError, open_sealed, seal, seal_bytes, seal_grant
 
 FIELD_NAMES = {
     "acceleration": common_pb2.IMU_FIELD_ACCELERATION,
@@ -33,7 +37,7 @@ FIELD_NAMES = {
 }
 """The fields a rider may share, by name (nothing else is ever sent)."""
 
-_HPKE = hpke.Suite(hpke.KEM.X25519, hpke.KDF.HKDF_SHA256, hpke.AEAD.CHACHA20_POLY1305)
+RIDE_KEY_FORMAT = "rendezvous-ride-key/1"
 
 __all__ = [
     "FIELD_NAMES",
@@ -43,13 +47,16 @@ __all__ = [
     "InvalidVehicleKeyError",
     "MatchResultError",
     "BatchSealer",
+    "MatchResultGate",
+    "answer_clock_probe",
+    "check_ticket",
     "create_grant",
     "create_revocation",
-    "open_batch_key",
     "open_sealed_batch",
+    "pad_batch",
     "parse_fields",
+    "parse_ticket",
     "parse_vehicle_key",
-    "verify_match_result",
 ]
 
 
@@ -66,7 +73,8 @@ def _now_utc_ns() -> int:
 
 
 class DeviceKey:
-    """The rider device's Ed25519 key pair; the app stores :meth:`private_bytes` securely."""
+    """The rider's Ed25519 ride key: make a fresh one for every ride (:meth:`generate`), have the booking
+    sign a ticket for its :attr:`public_bytes`, and keep :meth:`private_bytes` securely for that ride."""
 
     def __init__(self, private_key: Ed25519PrivateKey) -> None:
         self._private_key = private_key
@@ -95,6 +103,29 @@ class DeviceKey:
     def sign(self, context: bytes, message: bytes) -> bytes:
         """Ed25519 over ``signing_input(context, message)``."""
         return self._private_key.sign(contract.signing_input(context, message))
+
+    @property
+    def public_text(self) -> str:
+        """The public key as unpadded base64url: what the app sends the booking to get its ticket."""
+        return b64(self.public_bytes)
+
+    def save(self, path: Path) -> None:
+        """Write the key to a new file with mode 0600 (``{"format": "rendezvous-ride-key/1", ...}``)."""
+        try:
+            write_key_file(path, {"format": RIDE_KEY_FORMAT, "ed25519_private": b64(self.private_bytes())})
+        except KeyFileError as error:
+            raise ConsentError(str(error)) from error
+
+    @classmethod
+    def load(cls, path: Path) -> DeviceKey:
+        """Read :meth:`save`'s file; :class:`ConsentError` with a one-line reason otherwise."""
+        try:
+            document = read_key_file(path, RIDE_KEY_FORMAT)
+            return cls.from_private_bytes(unb64(str(document["ed25519_private"])))
+        except KeyFileError as error:
+            raise ConsentError(str(error)) from error
+        except (KeyError, ValueError) as error:
+            raise ConsentError(f"key file {path}: no usable ed25519_private ({error})") from error
 
     def __repr__(self) -> str:
         return f"DeviceKey(public={self.public_bytes.hex()})"
@@ -136,6 +167,29 @@ def parse_fields(fields) -> frozenset[int]:
     return frozenset(parsed)
 
 
+def parse_ticket(ticket: str | booking_pb2.SignedRideTicket) -> booking_pb2.SignedRideTicket:
+    """A SignedRideTicket from its ``rdzv-ticket-v1:`` text or message; :class:`ConsentError` otherwise."""
+    if isinstance(ticket, booking_pb2.SignedRideTicket):
+        return ticket
+    try:
+        return ticket_from_text(ticket)
+    except TicketError as error:
+        raise ConsentError(f"ride ticket: {error}") from error
+
+
+def check_ticket(ticket: booking_pb2.SignedRideTicket, rider_key: bytes, ride_id: str, vehicle_id: str) -> None:
+    """The phone's own sanity check: the ticket names this ride key, ride and vehicle (the vehicle verifies
+    its signature); :class:`ConsentError` otherwise."""
+    try:
+        body = booking_pb2.RideTicket.FromString(ticket.ticket)
+    except DecodeError as error:
+        raise ConsentError(f"ride ticket holds no RideTicket: {error}") from error
+    if body.rider_public_key_ed25519 != rider_key:
+        raise ConsentError("the ride ticket is for another ride key: sign the grant with the key the booking vouched for")
+    if body.ride_id != ride_id or body.vehicle_id != vehicle_id:
+        raise ConsentError("the ride ticket is for another ride or vehicle")
+
+
 @dataclass(frozen=True)
 class Grant:
     """A signed grant and the secrets the phone keeps for it.
@@ -146,8 +200,8 @@ class Grant:
         vehicle: the one vehicle allowed to read the stream.
         fields: the ImuField values shared.
         not_before_utc_ns, not_after_utc_ns: validity, UTC ns.
-        signed_grant: the SignedGrant as published.
-        batch_key: the 32-byte ChaCha20-Poly1305 key of this grant's batches (secret).
+        signed_grant: the SignedGrant (it travels only sealed to the vehicle).
+        batch_key: the 32-byte ChaCha20-Poly1305 key of this grant's messages (secret).
     """
 
     ride_id: str
@@ -160,8 +214,14 @@ class Grant:
     batch_key: bytes = field(repr=False)
 
     def consent_message(self) -> bytes:
-        """The ConsentMessage bytes published on ``grant/{grant_id}``."""
-        return consent_pb2.ConsentMessage(grant=self.signed_grant).SerializeToString(deterministic=True)
+        """The ConsentMessage bytes published on ``grant/{grant_id}``: the SignedGrant sealed to the vehicle."""
+        sealed = seal_grant(
+            self.signed_grant.SerializeToString(deterministic=True),
+            self.vehicle.encryption_key_x25519,
+            self.ride_id,
+            self.grant_id,
+        )
+        return consent_pb2.ConsentMessage(sealed_grant=sealed).SerializeToString(deterministic=True)
 
     def is_valid_at(self, utc_ns: int) -> bool:
         """Whether ``utc_ns`` lies within the validity window."""
@@ -172,6 +232,7 @@ def create_grant(
     device_key: DeviceKey,
     ride_id: str,
     vehicle_key: str | common_pb2.VehiclePublicKey,
+    ticket: str | booking_pb2.SignedRideTicket,
     *,
     fields=("acceleration", "rotation_rate"),
     validity_minutes: float = 10.0,
@@ -179,15 +240,20 @@ def create_grant(
 ) -> Grant:
     """Make and sign a grant for one ride and one vehicle (docs/protocol.md, "Consent").
 
+    ``ticket`` is the booking's SignedRideTicket (or its ``rdzv-ticket-v1:`` text) for
+    ``device_key``'s public key, this ride and this vehicle.
+
     Raises:
         InvalidVehicleKeyError: ``vehicle_key`` is not a vehicle key.
-        ConsentError: bad ride id, fields or validity (positive, at most MAX_GRANT_VALIDITY_NS).
+        ConsentError: bad ride id, ticket, fields or validity (positive, at most MAX_GRANT_VALIDITY_NS).
     """
     try:
         check_id(ride_id, "ride id")
     except ValueError as error:
         raise ConsentError(str(error)) from error
     vehicle = parse_vehicle_key(vehicle_key)
+    signed_ticket = parse_ticket(ticket)
+    check_ticket(signed_ticket, device_key.public_bytes, ride_id, vehicle.vehicle_id)
     shared = parse_fields(fields)
     minutes = float(validity_minutes)
     validity_ns = int(round(minutes * 60e9)) if math.isfinite(minutes) else 0
@@ -198,11 +264,6 @@ def create_grant(
     now = _now_utc_ns() if now_utc_ns is None else int(now_utc_ns)
     grant_id = os.urandom(contract.GRANT_ID_BYTES)
     batch_key = ChaCha20Poly1305.generate_key()
-    sealed_key = _HPKE.encrypt(
-        batch_key,
-        X25519PublicKey.from_public_bytes(vehicle.encryption_key_x25519),
-        info=contract.batch_key_info(ride_id, grant_id),
-    )
     message = consent_pb2.ConsentGrant(
         ride_id=ride_id,
         grant_id=grant_id,
@@ -212,8 +273,9 @@ def create_grant(
         not_before_utc_ns=now,
         not_after_utc_ns=now + validity_ns,
         purpose=consent_pb2.PURPOSE_RENDEZVOUS,
-        sealed_batch_key=sealed_key,
         issued_utc_ns=now,
+        batch_key=batch_key,
+        ticket=signed_ticket,
     ).SerializeToString(deterministic=True)
     signed = consent_pb2.SignedGrant(grant=message, signature=device_key.sign(contract.GRANT_CONTEXT, message))
     return Grant(ride_id, grant_id, vehicle, shared, now, now + validity_ns, signed, batch_key)
@@ -230,8 +292,42 @@ def create_revocation(device_key: DeviceKey, grant: Grant, *, now_utc_ns: int | 
     ).SerializeToString(deterministic=True)
     signed = consent_pb2.SignedRevocation(
         revocation=revocation, signature=device_key.sign(contract.REVOCATION_CONTEXT, revocation)
-    )
-    return consent_pb2.ConsentMessage(revocation=signed).SerializeToString(deterministic=True)
+    ).SerializeToString(deterministic=True)
+    sealed = seal(contract.SEAL_REVOCATION, grant.batch_key, grant.ride_id, grant.grant_id, signed)
+    return consent_pb2.ConsentMessage(sealed_revocation=sealed).SerializeToString(deterministic=True)
+
+
+def _filler_bytes(gap: int) -> int | None:
+    """Length L >= 1 of a ``padding`` field that adds exactly ``gap`` bytes (1 tag byte + varint(L) + L), or None.
+
+    Gaps of 1, 2 and 130 bytes have no such field (an empty bytes field is not serialised at all).
+    """
+    for varint_bytes in (1, 2, 3):
+        length = gap - 1 - varint_bytes
+        if length >= 1 and max(1, (length.bit_length() + 6) // 7) == varint_bytes:
+            return length
+    return None
+
+
+def pad_batch(batch: imu_pb2.ImuBatch) -> bytes:
+    """``batch`` serialised with zero ``padding`` to exactly one of :data:`shared_proto.contract.PADDED_BATCH_BYTES`.
+
+    The smallest size that the batch lands on exactly, with a padding field or without one, is
+    chosen; a batch that lands on none (larger than the largest size, or in one of its few holes) goes
+    unpadded.
+    """
+    padded = imu_pb2.ImuBatch()
+    padded.CopyFrom(batch)
+    padded.ClearField("padding")
+    size = padded.ByteSize()
+    for target in contract.PADDED_BATCH_BYTES:
+        if target == size:
+            break
+        filler = _filler_bytes(target - size) if target > size else None
+        if filler is not None:
+            padded.padding = bytes(filler)
+            break
+    return padded.SerializeToString(deterministic=True)
 
 
 class BatchSealer:
@@ -242,27 +338,11 @@ class BatchSealer:
         self._aead = ChaCha20Poly1305(grant.batch_key)
 
     def seal(self, batch: imu_pb2.ImuBatch) -> imu_pb2.SealedBatch:
-        """The SealedBatch of ``batch`` (its ``sequence`` goes outside too and into the AAD)."""
+        """The SealedBatch of ``batch``, padded (its ``sequence`` goes outside too and into the AAD)."""
         nonce = os.urandom(contract.NONCE_BYTES)
         associated = contract.batch_associated_data(self.grant.ride_id, self.grant.grant_id, batch.sequence)
-        ciphertext = self._aead.encrypt(nonce, batch.SerializeToString(deterministic=True), associated)
+        ciphertext = self._aead.encrypt(nonce, pad_batch(batch), associated)
         return imu_pb2.SealedBatch(grant_id=self.grant.grant_id, sequence=batch.sequence, nonce=nonce, ciphertext=ciphertext)
-
-
-def open_batch_key(grant: consent_pb2.ConsentGrant, vehicle_private_key_x25519: X25519PrivateKey) -> bytes:
-    """The vehicle's side: the grant's batch key, opened with its X25519 private key.
-
-    Raises :class:`ConsentError` if it does not open (sealed to another vehicle, tampered).
-    """
-    try:
-        key = _HPKE.decrypt(
-            grant.sealed_batch_key, vehicle_private_key_x25519, info=contract.batch_key_info(grant.ride_id, grant.grant_id)
-        )
-    except (InvalidTag, ValueError) as error:
-        raise ConsentError("the sealed batch key does not open with this vehicle's key") from error
-    if len(key) != contract.BATCH_KEY_BYTES:
-        raise ConsentError("the sealed batch key is not 32 bytes")
-    return key
 
 
 def open_sealed_batch(sealed: bytes | imu_pb2.SealedBatch, batch_key: bytes, ride_id: str) -> imu_pb2.ImuBatch:
@@ -292,29 +372,68 @@ def open_sealed_batch(sealed: bytes | imu_pb2.SealedBatch, batch_key: bytes, rid
     return batch
 
 
-def verify_match_result(payload: bytes, grant: Grant) -> match_pb2.MatchResult:
-    """A SignedMatchResult's MatchResult if the granted vehicle signed it for this grant.
+class MatchResultGate:
+    """The phone's check of what arrives on ``match/{grant_id}`` for one grant.
 
-    Raises :class:`MatchResultError` with the reason otherwise.
+    A result is delivered only if it opens under the grant's key, the granted vehicle signed it, it
+    names this ride, vehicle and grant, its window ends within the grant's validity, and its
+    ``sequence`` is above the last one delivered (so a replayed or reordered old result is dropped).
     """
-    if len(payload) > contract.MAX_MESSAGE_BYTES:
-        raise MatchResultError("too_large")
+
+    def __init__(self, grant: Grant, clock_tolerance_ns: int = 5_000_000_000) -> None:
+        self.grant = grant
+        self.clock_tolerance_ns = clock_tolerance_ns
+        self.last_sequence: int | None = None
+        self._vehicle_key = Ed25519PublicKey.from_public_bytes(grant.vehicle.signing_key_ed25519)
+
+    def accept(self, payload: bytes) -> match_pb2.MatchResult:
+        """The MatchResult of ``payload``; :class:`MatchResultError` (its reason) otherwise."""
+        grant = self.grant
+        try:
+            signed_bytes = open_sealed(contract.SEAL_MATCH, grant.batch_key, grant.ride_id, grant.grant_id, payload)
+            signed = match_pb2.SignedMatchResult.FromString(signed_bytes)
+        except SealError as error:
+            raise MatchResultError("unsealed") from error
+        except DecodeError as error:
+            raise MatchResultError("malformed") from error
+        try:
+            self._vehicle_key.verify(signed.signature, contract.signing_input(contract.MATCH_CONTEXT, signed.result))
+        except InvalidSignature as error:
+            raise MatchResultError("bad_signature") from error
+        try:
+            result = match_pb2.MatchResult.FromString(signed.result)
+        except DecodeError as error:
+            raise MatchResultError("malformed") from error
+        if result.ride_id != grant.ride_id or result.vehicle_id != grant.vehicle.vehicle_id:
+            raise MatchResultError("other_ride_or_vehicle")
+        if result.grant_id != grant.grant_id:
+            raise MatchResultError("other_grant")
+        tolerance = self.clock_tolerance_ns
+        if not grant.not_before_utc_ns - tolerance <= result.window_end_utc_ns <= grant.not_after_utc_ns + tolerance:
+            raise MatchResultError("outside_grant")
+        if self.last_sequence is not None and result.sequence <= self.last_sequence:
+            raise MatchResultError("stale")
+        self.last_sequence = result.sequence
+        return result
+
+
+def answer_clock_probe(grant: Grant, payload: bytes, receive_utc_ns: int, send_utc_ns: int) -> bytes:
+    """The sealed ClockReply to a sealed ClockProbe of this grant's vehicle (t2, t3 on the phone's clock).
+
+    Raises :class:`ConsentError` when ``payload`` is not a probe sealed under this grant's key.
+    """
     try:
-        signed = match_pb2.SignedMatchResult.FromString(bytes(payload))
-    except DecodeError as error:
-        raise MatchResultError("malformed") from error
-    try:
-        Ed25519PublicKey.from_public_bytes(grant.vehicle.signing_key_ed25519).verify(
-            signed.signature, contract.signing_input(contract.MATCH_CONTEXT, signed.result)
-        )
-    except InvalidSignature as error:
-        raise MatchResultError("bad_signature") from error
-    try:
-        result = match_pb2.MatchResult.FromString(signed.result)
-    except DecodeError as error:
-        raise MatchResultError("malformed") from error
-    if result.ride_id != grant.ride_id or result.vehicle_id != grant.vehicle.vehicle_id:
-        raise MatchResultError("other_ride_or_vehicle")
-    if result.grant_id != grant.grant_id:
-        raise MatchResultError("other_grant")
-    return result
+        plaintext = open_sealed(contract.SEAL_CLOCK_PROBE, grant.batch_key, grant.ride_id, grant.grant_id, payload)
+        probe = clock_pb2.ClockProbe.FromString(plaintext)
+    except (SealError, DecodeError) as error:
+        raise ConsentError(f"not a clock probe of this grant's vehicle: {error}") from error
+    if len(probe.challenge) != contract.CHALLENGE_BYTES:
+        raise ConsentError("clock probe without a 16-byte challenge")
+    reply = clock_pb2.ClockReply(
+        probe_id=probe.probe_id,
+        vehicle_send_utc_ns=probe.vehicle_send_utc_ns,
+        phone_receive_utc_ns=receive_utc_ns,
+        phone_send_utc_ns=send_utc_ns,
+        challenge=probe.challenge,
+    ).SerializeToString(deterministic=True)
+    return seal_bytes(contract.SEAL_CLOCK_REPLY, grant.batch_key, grant.ride_id, grant.grant_id, reply)

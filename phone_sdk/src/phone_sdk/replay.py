@@ -1,7 +1,7 @@
 """``python -m phone_sdk replay``: replay a recording as a live phone would stream it.
 
 Reads a recording CSV (DESIGN.md's ``imu/<device>.csv``) or a TyRex folder, signs a grant for
-the given ride and vehicle, and pushes the samples through a :class:`PhoneSender` paced in real
+the given ride and vehicle with the ride key the booking's ticket names, and pushes the samples through a :class:`PhoneSender` paced in real
 time (or ``--speed`` times faster). The recording's clock is moved to now: its first sample is
 stamped as received at the moment the replay starts, so the grant (which starts now) covers it.
 """
@@ -19,7 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from phone_sdk.checks import ImuInputError
-from phone_sdk.consent import FIELD_NAMES, ConsentError, InvalidVehicleKeyError
+from phone_sdk.consent import FIELD_NAMES, ConsentError, DeviceKey, InvalidVehicleKeyError
 from phone_sdk.filters import DEFAULT_CUTOFF_HZ
 from phone_sdk.grid import SAMPLE_PERIOD_NS
 from phone_sdk.recording import (
@@ -65,11 +65,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m phone_sdk replay",
         description="Replay a recording (CSV or TyRex folder) as a live phone would stream it: grant, sealed batches, history, clock.",
         epilog="example: python -m phone_sdk replay scene/imu/rider.csv --ride Qm3x... "
-        "--vehicle-key rdzv-vehicle-v1:... --listen tcp/127.0.0.1:7450 --speed 4",
+        "--vehicle-key rdzv-vehicle-v1:... --ride-key ride.key --ticket rdzv-ticket-v1:... "
+        "--listen tcp/127.0.0.1:7450 --speed 4",
     )
     parser.add_argument("file", type=Path, help="recording CSV (imu/<device>.csv) or a TyRex recording folder")
     parser.add_argument("--ride", required=True, help="the ride id from the booking")
     parser.add_argument("--vehicle-key", required=True, help="the vehicle's public key, rdzv-vehicle-v1:...")
+    parser.add_argument("--ride-key", type=Path, required=True, metavar="FILE",
+                        help="this ride's key file (python -m phone_sdk ride-key)")
+    parser.add_argument("--ticket", required=True, help="the booking's ride ticket for that key, rdzv-ticket-v1:...")
     parser.add_argument("--speed", type=float, default=1.0, help="replay speed: 1 = real time, 10 = ten times faster (default 1)")
     parser.add_argument("--connect", action="append", default=[], metavar="LOCATOR", help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447")
     parser.add_argument("--listen", action="append", default=[], metavar="LOCATOR", help="Zenoh endpoint to listen on (repeatable)")
@@ -105,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
         options = PhoneSenderOptions(
             ride_id=args.ride,
             vehicle_key=args.vehicle_key,
+            device_key=DeviceKey.load(args.ride_key),
+            ticket=args.ticket,
             fields=tuple(name.strip() for name in args.fields.split(",") if name.strip()),
             validity_minutes=args.validity_minutes,
             cutoff_hz=args.cutoff_hz,
@@ -168,3 +174,20 @@ def _stream(sender: PhoneSender, recording, since_boot_s: np.ndarray, args, has_
             )
         progress.update(len(recording.seconds_since_boot[rows]) if isinstance(recording, CoreMotionRecording) else len(recording.elapsed_realtime_ns[rows]))
     progress.close()
+
+
+def ride_key_main(argv: list[str] | None = None) -> int:
+    """``python -m phone_sdk ride-key --out FILE``: a fresh ride key; prints its public key (base64url)."""
+    parser = argparse.ArgumentParser(prog="python -m phone_sdk ride-key",
+                                     description="Make a fresh per-ride Ed25519 key file (mode 0600) and print its "
+                                                 "public key, which the booking signs a ride ticket for.")
+    parser.add_argument("--out", type=Path, required=True, help="key file to create (secret; refuses to replace one)")
+    args = parser.parse_args(argv)
+    key = DeviceKey.generate()
+    try:
+        key.save(args.out)
+    except ConsentError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(key.public_text)
+    return 0

@@ -1,9 +1,10 @@
 """``PhoneSender``: the rider's phone on Zenoh (the thin adapter around the pure core).
 
-It owns one Zenoh session. On start it signs a grant for the one vehicle the rider chose, puts
-it on ``grant/{grant_id}`` and serves it from a queryable there; declares the liveliness token
-``alive/{grant_id hex}``; answers the vehicle's ClockProbes on ``clock/{vehicle_id}``; and
-delivers verified MatchResults from ``match/{vehicle_id}`` to the app. Pushed motion samples go
+It owns one Zenoh session. On start it signs a grant for the one vehicle the rider chose (with
+the booking's ride ticket inside), puts it sealed to that vehicle on ``grant/{grant_id}`` and
+serves it from a queryable there; declares the liveliness token ``alive/{grant_id}``; answers the
+vehicle's sealed ClockProbes on ``clock/{grant_id}``; and delivers fresh, verified MatchResults from
+``match/{grant_id}`` to the app. Pushed motion samples go
 through :class:`phone_sdk.pipeline.ImuPipeline`, are cut into batches, sealed and put on
 ``imu/{grant_id}``; the last ``history_s`` of sealed batches is served by a queryable on that
 key, so a vehicle that arrives late (or reconnects) still gets a full window.
@@ -21,29 +22,32 @@ from pathlib import Path
 
 import numpy as np
 import zenoh
-from google.protobuf.message import DecodeError
 
 from phone_sdk.batch import BATCH_SAMPLES, Batcher
 from phone_sdk.checks import MAX_CHUNK_SAMPLES, ChunkError, ImuInputError
 from phone_sdk.consent import (
     BatchSealer,
+    ConsentError,
     DeviceKey,
     Grant,
     MatchResultError,
+    MatchResultGate,
+    answer_clock_probe,
+    check_ticket,
     create_grant,
     create_revocation,
     parse_fields,
+    parse_ticket,
     parse_vehicle_key,
-    verify_match_result,
 )
 from phone_sdk.filters import DEFAULT_CUTOFF_HZ
 from phone_sdk.grid import UniformImuSeries
 from phone_sdk.motion import MotionMonitor, MotionStatus
 from phone_sdk.pipeline import ImuPipeline, PipelineOptions
 from phone_sdk.zenoh_config import session_config
-from rendezvous.v1 import clock_pb2, common_pb2, match_pb2
+from rendezvous.v1 import booking_pb2, common_pb2, match_pb2
 from shared_proto.contract import MAX_MESSAGE_BYTES
-from shared_proto.keys import alive_key, check_id, clock_key, grant_id_hex, grant_key, imu_key, match_key
+from shared_proto.keys import check_id, clock_key, grant_key, imu_key, match_key, phone_alive_key
 
 LOGGER = logging.getLogger("phone_sdk.sender")
 
@@ -76,7 +80,9 @@ class PhoneSenderOptions:
     Attributes:
         ride_id: the ride's id from the booking.
         vehicle_key: the vehicle's public identity (``rdzv-vehicle-v1:...`` text or message).
-        device_key: the rider device's Ed25519 key (a fresh one if None; an app keeps its own).
+        device_key: the rider's Ed25519 ride key, fresh for this ride (:meth:`DeviceKey.generate`).
+        ticket: the booking's SignedRideTicket for ``device_key``'s public key, this ride and this
+            vehicle (``rdzv-ticket-v1:...`` text or message): the vehicle refuses a grant without it.
         fields: what is shared: ``"acceleration"``, ``"rotation_rate"`` (nothing else exists).
         validity_minutes: how long the grant lasts (at most 30 minutes).
         cutoff_hz: low-pass cut-off of the IMU pipeline.
@@ -95,7 +101,8 @@ class PhoneSenderOptions:
 
     ride_id: str
     vehicle_key: str | common_pb2.VehiclePublicKey
-    device_key: DeviceKey | None = None
+    device_key: DeviceKey
+    ticket: str | booking_pb2.SignedRideTicket
     fields: tuple[str, ...] = ("acceleration", "rotation_rate")
     validity_minutes: float = 10.0
     cutoff_hz: float = DEFAULT_CUTOFF_HZ
@@ -114,7 +121,8 @@ class PhoneSenderOptions:
 
     def __post_init__(self) -> None:
         check_id(self.ride_id, "ride id")
-        parse_vehicle_key(self.vehicle_key)
+        vehicle = parse_vehicle_key(self.vehicle_key)
+        check_ticket(parse_ticket(self.ticket), self.device_key.public_bytes, self.ride_id, vehicle.vehicle_id)
         parse_fields(self.fields)
         if self.history_s < 0 or self.batch_samples < 1 or self.lease_ms < 100:
             raise ValueError("history_s >= 0, batch_samples >= 1 and lease_ms >= 100 are required")
@@ -153,12 +161,13 @@ class PhoneSender:
 
     def __init__(self, options: PhoneSenderOptions) -> None:
         self.options = options
-        self.device_key = options.device_key or DeviceKey.generate()
+        self.device_key = options.device_key
         now = options.now_utc_ns()
         self.grant: Grant = create_grant(
             self.device_key,
             options.ride_id,
             options.vehicle_key,
+            options.ticket,
             fields=options.fields,
             validity_minutes=options.validity_minutes,
             now_utc_ns=now,
@@ -170,6 +179,7 @@ class PhoneSender:
             self.grant.not_before_utc_ns, self.grant.fields, options.batch_samples, self.grant.not_after_utc_ns
         )
         self._sealer = BatchSealer(self.grant)
+        self._results = MatchResultGate(self.grant)
         self._history: deque[tuple[int, int, bytes]] = deque()  # (sequence, first sample utc, sealed bytes)
         self._consent_message = self.grant.consent_message()
         self._lock = threading.RLock()
@@ -179,10 +189,10 @@ class PhoneSender:
         self._buffer_kind: tuple | None = None
         self._buffered = 0
         self._drain_at_since_boot_ns: float | None = None
-        ride, grant_id, vehicle_id = options.ride_id, self.grant.grant_id, self.grant.vehicle.vehicle_id
+        ride, grant_id = options.ride_id, self.grant.grant_id
         self.imu_key = imu_key(ride, grant_id)
         self.grant_key = grant_key(ride, grant_id)
-        self.clock_key = clock_key(ride, vehicle_id)
+        self.clock_key = clock_key(ride, grant_id)
         self._session = zenoh.open(options.zenoh_config())
         try:
             session = self._session
@@ -190,8 +200,8 @@ class PhoneSender:
                 session.declare_queryable(self.grant_key, self._on_grant_query),
                 session.declare_queryable(self.imu_key, self._on_history_query),
                 session.declare_queryable(self.clock_key, self._on_clock_query),
-                session.declare_subscriber(match_key(ride, vehicle_id), self._on_match_sample),
-                session.liveliness().declare_token(alive_key(ride, grant_id_hex(grant_id))),
+                session.declare_subscriber(match_key(ride, grant_id), self._on_match_sample),
+                session.liveliness().declare_token(phone_alive_key(ride, grant_id)),
             ]
             self._imu_publisher = session.declare_publisher(
                 self.imu_key, congestion_control=zenoh.CongestionControl.BLOCK, express=True
@@ -423,18 +433,12 @@ class PhoneSender:
             self.stats.rejections["clock_probe_malformed"] += 1
             return
         try:
-            probe = clock_pb2.ClockProbe.FromString(payload.to_bytes())
-        except DecodeError:
-            self.stats.rejections["clock_probe_malformed"] += 1
+            reply = answer_clock_probe(self.grant, payload.to_bytes(), receive_utc_ns, self.options.now_utc_ns())
+        except ConsentError:
+            self.stats.rejections["clock_probe_unsealed"] += 1
             return
-        reply = clock_pb2.ClockReply(
-            probe_id=probe.probe_id,
-            vehicle_send_utc_ns=probe.vehicle_send_utc_ns,
-            phone_receive_utc_ns=receive_utc_ns,
-            phone_send_utc_ns=self.options.now_utc_ns(),
-        )
         try:
-            query.reply(self.clock_key, reply.SerializeToString())
+            query.reply(self.clock_key, reply)
             self.stats.clock_replies += 1
         except zenoh.ZError as error:
             LOGGER.debug("clock reply failed: %s", error)
@@ -444,7 +448,8 @@ class PhoneSender:
             self.stats.rejections["match_too_large"] += 1
             return
         try:
-            result = verify_match_result(sample.payload.to_bytes(), self.grant)
+            with self._lock:
+                result = self._results.accept(sample.payload.to_bytes())
         except MatchResultError as error:
             self.stats.rejections[f"match_{error}"] += 1
             return

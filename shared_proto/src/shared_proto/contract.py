@@ -14,12 +14,28 @@ PROTOCOL_VERSION = "rendezvous/v1"
 GRANT_CONTEXT = b"rendezvous/v1/grant"
 REVOCATION_CONTEXT = b"rendezvous/v1/revocation"
 MATCH_CONTEXT = b"rendezvous/v1/match"
+TICKET_CONTEXT = b"rendezvous/v1/ticket"
+
+# Kinds of message sealed under a grant's batch key (``rendezvous.v1.Sealed``): the kind is bound into
+# the associated data, so a sealed revocation never opens as a clock reply, nor a probe as a reply.
+SEAL_REVOCATION = b"rendezvous/v1/sealed/revocation"
+SEAL_CLOCK_PROBE = b"rendezvous/v1/sealed/clock-probe"
+SEAL_CLOCK_REPLY = b"rendezvous/v1/sealed/clock-reply"
+SEAL_MATCH = b"rendezvous/v1/sealed/match"
+SEAL_KINDS = frozenset({SEAL_REVOCATION, SEAL_CLOCK_PROBE, SEAL_CLOCK_REPLY, SEAL_MATCH})
 
 BATCH_KEY_BYTES = 32
 GRANT_ID_BYTES = 16
 NONCE_BYTES = 12
 ED25519_KEY_BYTES = 32
 X25519_KEY_BYTES = 32
+CHALLENGE_BYTES = 16
+TAG_BYTES = 16
+
+# An ImuBatch is padded (its ``padding`` field) to the smallest of these serialised sizes that holds
+# it, so that an observer sees a few sizes, not one that follows the rider's motion. 264 holds every
+# 20-sample batch of the real recordings (unpadded 61-258 bytes, median 169; BENCHMARKS.md, "Phone SDK").
+PADDED_BATCH_BYTES = (264, 512, 1024, 4096, 16384, 65536 - 1024)
 
 # No Rendezvous message needs more: a receiver drops anything larger unread.
 MAX_MESSAGE_BYTES = 64 * 1024
@@ -49,6 +65,21 @@ def batch_associated_data(ride_id: str, grant_id: bytes, sequence: int) -> bytes
     )
 
 
-def batch_key_info(ride_id: str, grant_id: bytes) -> bytes:
-    """HPKE ``info`` when the grant's batch key is sealed to the vehicle."""
-    return _length_prefixed(b"rendezvous/v1/batch-key", ride_id.encode("utf-8"), grant_id)
+def grant_seal_info(ride_id: str, grant_id: bytes) -> bytes:
+    """HPKE ``info`` when a SignedGrant is sealed to its vehicle (``ConsentMessage.sealed_grant``)."""
+    return _length_prefixed(b"rendezvous/v1/grant-seal", ride_id.encode("utf-8"), grant_id)
+
+
+def sealed_associated_data(kind: bytes, ride_id: str, grant_id: bytes) -> bytes:
+    """AEAD associated data of a ``Sealed`` message of ``kind`` (one of :data:`SEAL_KINDS`).
+
+    Layout: ``u32 len || kind || u32 len || ride_id (UTF-8) || u32 len || grant_id``.
+    """
+    if kind not in SEAL_KINDS:
+        raise ValueError(f"unknown sealed kind {kind!r}")
+    return _length_prefixed(kind, ride_id.encode("utf-8"), grant_id)
+
+
+def padded_batch_bytes(size: int) -> int:
+    """The serialised size an ImuBatch of ``size`` bytes is padded to (its own size past the last)."""
+    return next((bucket for bucket in PADDED_BATCH_BYTES if bucket >= size), size)

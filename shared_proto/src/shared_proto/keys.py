@@ -1,16 +1,26 @@
-"""Zenoh key expressions of the Rendezvous protocol (DESIGN.md, "Zenoh key expressions").
+"""Zenoh key expressions of the Rendezvous protocol (docs/protocol.md, "Key expressions").
+
+No ride id and no vehicle id ever appears in a key: a ride's keys live under its *ride tag*, 16 bytes
+of SHA-256 over the ride id (``ride_tag``), which the booking hands to both sides out of band and an
+outsider cannot map back to a ride (ride ids are unguessable, at least 128 random bits). The vehicle's
+liveliness token names a *vehicle tag*, SHA-256 over ride id and vehicle id, so that tokens of one
+vehicle on two rides do not link. Grant ids are 16 fresh random bytes per grant, in lowercase hex.
 
 Every id placed in a key must be a non-empty chunk of ``[A-Za-z0-9_-]``: no ``/``, no wildcard,
-so a peer cannot widen a key by choosing its id. Binary ids (grant ids) travel as lowercase hex.
+so a peer cannot widen a key by choosing its id.
 """
 
 from __future__ import annotations
 
+import hashlib
 import re
+import struct
 
 PREFIX = "rendezvous/v1/ride"
+KINDS = frozenset({"grant", "imu", "match", "clock", "alive"})
+TAG_HEX_CHARS = 32
 
-_ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,128}$")
+_ID_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,128}")
 
 
 class InvalidKeyIdError(ValueError):
@@ -19,7 +29,7 @@ class InvalidKeyIdError(ValueError):
 
 def check_id(value: str, what: str = "id") -> str:
     """Return ``value`` if it is a safe key chunk, else raise :class:`InvalidKeyIdError`."""
-    if not isinstance(value, str) or not _ID_PATTERN.match(value):
+    if not isinstance(value, str) or not _ID_PATTERN.fullmatch(value):
         raise InvalidKeyIdError(f"{what} {value!r} is not 1-128 characters of [A-Za-z0-9_-]")
     return value
 
@@ -31,37 +41,60 @@ def grant_id_hex(grant_id: bytes) -> str:
     return grant_id.hex()
 
 
+def _tag(label: bytes, *parts: str) -> str:
+    digest = hashlib.sha256(label)
+    for part in parts:
+        raw = part.encode("utf-8")
+        digest.update(struct.pack("<I", len(raw)) + raw)
+    return digest.hexdigest()[:TAG_HEX_CHARS]
+
+
+def ride_tag(ride_id: str) -> str:
+    """The key chunk of a ride: 32 hex characters of SHA-256("rendezvous/v1/ride-tag" || u32 len || ride_id)."""
+    return _tag(b"rendezvous/v1/ride-tag", check_id(ride_id, "ride id"))
+
+
+def vehicle_tag(ride_id: str, vehicle_id: str) -> str:
+    """The key chunk of a vehicle's liveliness token on one ride (unlinkable across rides)."""
+    return _tag(b"rendezvous/v1/vehicle-tag", check_id(ride_id, "ride id"), check_id(vehicle_id, "vehicle id"))
+
+
 def _ride(ride_id: str) -> str:
-    return f"{PREFIX}/{check_id(ride_id, 'ride id')}"
+    return f"{PREFIX}/{ride_tag(ride_id)}"
 
 
 def grant_key(ride_id: str, grant_id: bytes) -> str:
-    """Where a ConsentMessage (grant or revocation) for one grant is published."""
+    """Where a ConsentMessage (sealed grant or revocation) for one grant is published and served."""
     return f"{_ride(ride_id)}/grant/{grant_id_hex(grant_id)}"
 
 
 def imu_key(ride_id: str, grant_id: bytes) -> str:
-    """Where the SealedBatch stream of one grant is published."""
+    """Where the SealedBatch stream of one grant is published (and its history served)."""
     return f"{_ride(ride_id)}/imu/{grant_id_hex(grant_id)}"
 
 
-def match_key(ride_id: str, vehicle_id: str) -> str:
-    """Where a vehicle publishes its SignedMatchResults for a ride."""
-    return f"{_ride(ride_id)}/match/{check_id(vehicle_id, 'vehicle id')}"
+def match_key(ride_id: str, grant_id: bytes) -> str:
+    """Where the vehicle puts the sealed SignedMatchResults for one grant."""
+    return f"{_ride(ride_id)}/match/{grant_id_hex(grant_id)}"
 
 
-def clock_key(ride_id: str, vehicle_id: str) -> str:
-    """The phone's queryable that answers one vehicle's ClockProbes."""
-    return f"{_ride(ride_id)}/clock/{check_id(vehicle_id, 'vehicle id')}"
+def clock_key(ride_id: str, grant_id: bytes) -> str:
+    """The phone's queryable that answers sealed ClockProbes for one grant."""
+    return f"{_ride(ride_id)}/clock/{grant_id_hex(grant_id)}"
 
 
-def alive_key(ride_id: str, device_or_vehicle_id: str) -> str:
-    """A liveliness token of a phone or a vehicle on a ride."""
-    return f"{_ride(ride_id)}/alive/{check_id(device_or_vehicle_id, 'device or vehicle id')}"
+def phone_alive_key(ride_id: str, grant_id: bytes) -> str:
+    """The liveliness token of the phone of one grant."""
+    return f"{_ride(ride_id)}/alive/{grant_id_hex(grant_id)}"
+
+
+def vehicle_alive_key(ride_id: str, vehicle_id: str) -> str:
+    """The liveliness token of a vehicle on a ride."""
+    return f"{_ride(ride_id)}/alive/{vehicle_tag(ride_id, vehicle_id)}"
 
 
 def ride_wildcard(ride_id: str, kind: str) -> str:
     """All keys of one kind (``grant``, ``imu``, ``match``, ``clock``, ``alive``) on a ride."""
-    if kind not in {"grant", "imu", "match", "clock", "alive"}:
+    if kind not in KINDS:
         raise InvalidKeyIdError(f"unknown key kind {kind!r}")
     return f"{_ride(ride_id)}/{kind}/*"

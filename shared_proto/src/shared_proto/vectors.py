@@ -2,10 +2,18 @@
 
 ``vectors/<name>.json`` holds ``{"message": "<full protobuf name>", "value": <proto3 JSON>}``
 and ``vectors/<name>.bin`` the same message's deterministic serialisation. ``vectors/contract.json``
-holds the byte layouts of :mod:`shared_proto.contract` for fixed inputs, as hex.
+holds the byte layouts of :mod:`shared_proto.contract` and the key chunks of :mod:`shared_proto.keys`
+for fixed inputs (bytes as hex, sizes as integers).
+
+Vectors nest as the protocol nests them (a SignedGrant's ``grant`` is ``consent_grant.bin``, ...), and
+three are seals of others (:data:`SEALED`): the grant sealed to the vehicle with HPKE, the revocation and
+a match result sealed under the grant's batch key. Sealing is randomised (nonce, HPKE's ephemeral key),
+so their bytes are committed data made once: a phone SDK in another language must *open* them with
+the published test secrets below and find the plaintext vector's bytes.
 
 ``python -m shared_proto.vectors write`` re-encodes every ``.bin`` from its ``.json`` (run it only
-when adding a vector on purpose); ``python -m shared_proto.vectors check`` verifies them.
+when adding a vector on purpose); ``reseal`` seals the :data:`SEALED` vectors afresh from their
+plaintext vectors (after changing one of those on purpose), ``check`` verifies everything.
 """
 
 from __future__ import annotations
@@ -16,15 +24,38 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
+from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
 from google.protobuf import json_format, message, symbol_database
-from rendezvous.v1 import clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2
+from google.protobuf.message import DecodeError
+from rendezvous.v1 import booking_pb2, clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2
 
-from shared_proto import contract
+from shared_proto import contract, keys, sealing
 
 VECTORS_DIR = Path(__file__).resolve().parents[2] / "vectors"
 
 # Importing the generated modules registers every message type of the contract.
-_CONTRACT_MODULES = (clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2)
+_CONTRACT_MODULES = (booking_pb2, clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2)
+
+# The fixed ids every vector uses.
+RIDE_ID = "ride-7Qx2"
+VEHICLE_ID = "vehicle-0042"
+GRANT_ID = bytes(range(16))
+
+# Published test secrets of the sealed vectors (never real keys): the vehicle's X25519 private key,
+# whose public half is vehicle_public_key's encryption key, and consent_grant's batch key.
+VEHICLE_X25519_PRIVATE = bytes(range(0x80, 0xA0))
+BATCH_KEY = bytes(range(0xA0, 0xC0))
+
+# (outer vector, field, inner vector): the field holds exactly the inner vector's bytes.
+_NESTED = (
+    ("signed_ride_ticket", "ticket", "ride_ticket"),
+    ("consent_grant", "ticket", "signed_ride_ticket"),
+    ("consent_grant", "vehicle", "vehicle_public_key"),
+    ("signed_grant", "grant", "consent_grant"),
+    ("signed_revocation", "revocation", "revocation"),
+    ("signed_match_result", "result", "match_result"),
+)
 
 
 @dataclass(frozen=True)
@@ -43,6 +74,51 @@ class Vector:
     def from_json(self) -> message.Message:
         """The JSON value parsed as ``message_type`` (unknown fields rejected)."""
         return json_format.ParseDict(self.value, message_class(self.message_type)())
+
+
+@dataclass(frozen=True)
+class SealedVector:
+    """A vector that seals another one's bytes.
+
+    Attributes:
+        name: the sealed vector.
+        plaintext: the vector whose ``.bin`` it seals.
+        kind: the ``SEAL_*`` kind under :data:`BATCH_KEY`; None for a grant sealed to the vehicle (HPKE).
+        field: the ConsentMessage field that holds the seal; None when the vector is the ``Sealed`` itself.
+    """
+
+    name: str
+    plaintext: str
+    kind: bytes | None
+    field: str | None
+
+    def open(self, decoded: message.Message) -> bytes:
+        """The plaintext sealed in ``decoded`` (this vector's message); ``SealError`` if it does not open."""
+        body = getattr(decoded, self.field) if self.field else decoded
+        if self.kind is None:
+            return sealing.open_grant(body, X25519PrivateKey.from_private_bytes(VEHICLE_X25519_PRIVATE), RIDE_ID, GRANT_ID)
+        return sealing.open_sealed(self.kind, BATCH_KEY, RIDE_ID, GRANT_ID, body)
+
+    def seal(self, plaintext: bytes) -> message.Message:
+        """A fresh seal of ``plaintext`` as this vector's message."""
+        if self.kind is None:
+            body = sealing.seal_grant(plaintext, vehicle_encryption_key(), RIDE_ID, GRANT_ID)
+        else:
+            body = sealing.seal(self.kind, BATCH_KEY, RIDE_ID, GRANT_ID, plaintext)
+        return consent_pb2.ConsentMessage(**{self.field: body}) if self.field else body
+
+
+SEALED = (
+    SealedVector("consent_message_grant", "signed_grant", None, "sealed_grant"),
+    SealedVector("consent_message_revocation", "signed_revocation", contract.SEAL_REVOCATION, "sealed_revocation"),
+    SealedVector("sealed", "signed_match_result", contract.SEAL_MATCH, None),
+)
+
+
+def vehicle_encryption_key() -> bytes:
+    """The X25519 public key (32 bytes) of :data:`VEHICLE_X25519_PRIVATE`."""
+    private = X25519PrivateKey.from_private_bytes(VEHICLE_X25519_PRIVATE)
+    return private.public_key().public_bytes(Encoding.Raw, PublicFormat.Raw)
 
 
 def message_class(full_name: str) -> type[message.Message]:
@@ -76,30 +152,78 @@ def load(vectors_dir: Path = VECTORS_DIR) -> list[Vector]:
     return vectors
 
 
-def contract_layouts() -> dict[str, str]:
-    """The contract byte layouts for the fixed inputs of ``contract.json``, as hex."""
-    ride_id = "ride-7Qx2"
-    grant_id = bytes(range(16))
-    return {
-        "batch_associated_data(ride-7Qx2, 000102..0f, 42)": contract.batch_associated_data(ride_id, grant_id, 42).hex(),
-        "batch_key_info(ride-7Qx2, 000102..0f)": contract.batch_key_info(ride_id, grant_id).hex(),
-        "signing_input(GRANT_CONTEXT, 0a0b0c)": contract.signing_input(contract.GRANT_CONTEXT, b"\x0a\x0b\x0c").hex(),
+PADDED_SIZES_SHOWN = (1, 263, 264, 265, 512, 513, 1024, 1025, 4096, 16384, 16385, 64512, 64513)
+"""Serialised ImuBatch sizes (bytes) whose padded size ``contract.json`` records."""
+
+
+def contract_layouts() -> dict[str, str | int]:
+    """The contract's byte layouts (hex) and padded sizes (bytes) for the fixed inputs of ``contract.json``."""
+    layouts: dict[str, str | int] = {
+        "batch_associated_data(ride-7Qx2, 000102..0f, 42)": contract.batch_associated_data(RIDE_ID, GRANT_ID, 42).hex(),
+        "grant_seal_info(ride-7Qx2, 000102..0f)": contract.grant_seal_info(RIDE_ID, GRANT_ID).hex(),
     }
+    for name in ("SEAL_REVOCATION", "SEAL_CLOCK_PROBE", "SEAL_CLOCK_REPLY", "SEAL_MATCH"):
+        data = contract.sealed_associated_data(getattr(contract, name), RIDE_ID, GRANT_ID)
+        layouts[f"sealed_associated_data({name}, ride-7Qx2, 000102..0f)"] = data.hex()
+    for name in ("GRANT_CONTEXT", "REVOCATION_CONTEXT", "MATCH_CONTEXT", "TICKET_CONTEXT"):
+        layouts[f"signing_input({name}, 0a0b0c)"] = contract.signing_input(getattr(contract, name), b"\x0a\x0b\x0c").hex()
+    for size in PADDED_SIZES_SHOWN:
+        layouts[f"padded_batch_bytes({size})"] = contract.padded_batch_bytes(size)
+    layouts["ride_tag(ride-7Qx2)"] = keys.ride_tag(RIDE_ID)
+    layouts["vehicle_tag(ride-7Qx2, vehicle-0042)"] = keys.vehicle_tag(RIDE_ID, VEHICLE_ID)
+    return layouts
+
+
+def _nesting_problems(decoded: dict[str, message.Message], encoded: dict[str, bytes]) -> list[str]:
+    """What breaks :data:`_NESTED`, the test secrets or :data:`SEALED` among the vectors that decode."""
+    problems = []
+    for outer, field, inner in _NESTED:
+        if outer in decoded and inner in encoded:
+            value = getattr(decoded[outer], field)
+            if (value if isinstance(value, bytes) else encode(value)) != encoded[inner]:
+                problems.append(f"{outer}: {field} is not {inner}.bin")
+    grant = decoded.get("consent_grant")
+    if grant is not None and (grant.batch_key != BATCH_KEY or grant.vehicle.encryption_key_x25519 != vehicle_encryption_key()):
+        problems.append("consent_grant: batch key or vehicle key is not the published test secrets'")
+    for sealed in SEALED:
+        if sealed.name not in decoded or sealed.plaintext not in encoded:
+            problems.append(f"{sealed.name}: it or {sealed.plaintext} is missing or does not decode")
+            continue
+        try:
+            if sealed.open(decoded[sealed.name]) != encoded[sealed.plaintext]:
+                problems.append(f"{sealed.name}: opens, but not to {sealed.plaintext}.bin")
+        except sealing.SealError:
+            problems.append(f"{sealed.name}: does not open with the test secrets")
+    return problems
 
 
 def check(vectors_dir: Path = VECTORS_DIR) -> list[str]:
     """Problems found in the vectors (empty when every one holds)."""
     problems = []
+    decoded: dict[str, message.Message] = {}
+    encoded: dict[str, bytes] = {}
     for vector in load(vectors_dir):
         expected = vector.from_json()
-        if vector.decoded() != expected:
+        try:
+            decoded[vector.name] = vector.decoded()
+        except DecodeError:
+            problems.append(f"{vector.name}: .bin does not decode")
+            continue
+        encoded[vector.name] = vector.encoded
+        if decoded[vector.name] != expected:
             problems.append(f"{vector.name}: .bin does not decode to .json")
         if encode(expected) != vector.encoded:
             problems.append(f"{vector.name}: .json does not re-encode to .bin byte for byte")
+    problems += _nesting_problems(decoded, encoded)
     recorded = json.loads((vectors_dir / "contract.json").read_text())
     if recorded != contract_layouts():
         problems.append("contract.json: byte layouts differ from shared_proto.contract")
     return problems
+
+
+def _write_json(path: Path, msg: message.Message) -> None:
+    document = {"message": msg.DESCRIPTOR.full_name, "value": json_format.MessageToDict(msg)}
+    path.write_text(json.dumps(document, indent=2) + "\n")
 
 
 def write(vectors_dir: Path = VECTORS_DIR) -> None:
@@ -109,13 +233,25 @@ def write(vectors_dir: Path = VECTORS_DIR) -> None:
     (vectors_dir / "contract.json").write_text(json.dumps(contract_layouts(), indent=2) + "\n")
 
 
+def reseal(vectors_dir: Path = VECTORS_DIR) -> None:
+    """Seal every :data:`SEALED` vector afresh from its plaintext vector's ``.bin``; rewrite its ``.json`` and ``.bin``."""
+    by_name = {vector.name: vector for vector in load(vectors_dir)}
+    for sealed in SEALED:
+        msg = sealed.seal(by_name[sealed.plaintext].encoded)
+        _write_json(vectors_dir / f"{sealed.name}.json", msg)
+        (vectors_dir / f"{sealed.name}.bin").write_bytes(encode(msg))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Check or rewrite the golden vectors.")
-    parser.add_argument("action", choices=["check", "write"])
+    parser.add_argument("action", choices=["check", "write", "reseal"])
     parser.add_argument("--dir", type=Path, default=VECTORS_DIR, help="vectors folder (default: %(default)s)")
     args = parser.parse_args(argv)
     if args.action == "write":
         write(args.dir)
+        return 0
+    if args.action == "reseal":
+        reseal(args.dir)
         return 0
     problems = check(args.dir)
     for problem in problems:

@@ -13,12 +13,15 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PublicKey
 from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
 from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
-from rendezvous.v1 import common_pb2, consent_pb2, imu_pb2
+from rendezvous.v1 import booking_pb2, common_pb2, consent_pb2, imu_pb2
+from shared_proto.booking import BookingKey
 from shared_proto.contract import (
     GRANT_CONTEXT,
     REVOCATION_CONTEXT,
+    SEAL_REVOCATION,
     batch_associated_data,
-    batch_key_info,
+    grant_seal_info,
+    sealed_associated_data,
     signing_input,
 )
 
@@ -32,6 +35,8 @@ SECOND_NS = 1_000_000_000
 PERIOD_NS = 10_000_000
 BOTH_FIELDS = (common_pb2.IMU_FIELD_ACCELERATION, common_pb2.IMU_FIELD_ROTATION_RATE)
 _SUITE = hpke.Suite(hpke.KEM.X25519, hpke.KDF.HKDF_SHA256, hpke.AEAD.CHACHA20_POLY1305)
+# The booking service every receiver under test trusts.
+BOOKING = BookingKey.generate("test-booking")
 
 
 @dataclass
@@ -42,6 +47,7 @@ class TestGrant:
     rider_key: Ed25519PrivateKey
     not_before_utc_ns: int
     consent_message: bytes
+    ticket: booking_pb2.SignedRideTicket | None = None
 
     @property
     def hex(self) -> str:
@@ -73,12 +79,18 @@ class TestGrant:
         imu_batch, _ = encode_batch(series, sequence, frozenset(fields))
         return self.seal(imu_batch, **seal)
 
-    def revocation(self, signer: Ed25519PrivateKey | None = None) -> bytes:
+    def revocation(self, signer: Ed25519PrivateKey | None = None, seal_key: bytes | None = None) -> bytes:
+        """A sealed, signed revocation (``signer`` and ``seal_key`` make it wrong on purpose)."""
         revocation = consent_pb2.Revocation(ride_id=self.ride_id, grant_id=self.grant_id, revoked_utc_ns=NOW_UTC_NS)
         body = revocation.SerializeToString()
         signature = (signer or self.rider_key).sign(signing_input(REVOCATION_CONTEXT, body))
+        signed = consent_pb2.SignedRevocation(revocation=body, signature=signature).SerializeToString()
+        nonce = os.urandom(12)
+        ciphertext = ChaCha20Poly1305(seal_key or self.batch_key).encrypt(
+            nonce, signed, sealed_associated_data(SEAL_REVOCATION, self.ride_id, self.grant_id)
+        )
         return consent_pb2.ConsentMessage(
-            revocation=consent_pb2.SignedRevocation(revocation=body, signature=signature)
+            sealed_revocation=common_pb2.Sealed(nonce=nonce, ciphertext=ciphertext)
         ).SerializeToString()
 
 
@@ -92,28 +104,44 @@ def make_grant(
     purpose: int = consent_pb2.PURPOSE_RENDEZVOUS,
     signer: Ed25519PrivateKey | None = None,
     seal_to: bytes | None = None,
+    ticket: booking_pb2.SignedRideTicket | None | str = "booked",
+    ticket_signer: BookingKey = BOOKING,
+    ticket_ride_id: str | None = None,
+    rider_key: Ed25519PrivateKey | None = None,
 ) -> TestGrant:
-    """A ConsentMessage with a grant to ``vehicle_public``; the keyword arguments make it wrong on purpose."""
-    rider_key = Ed25519PrivateKey.generate()
+    """A ConsentMessage with a grant to ``vehicle_public``; the keyword arguments make it wrong on purpose.
+
+    ``ticket``: "booked" (a valid ticket of :data:`BOOKING` for this rider key, ride and vehicle), None
+    (no ticket) or a given SignedRideTicket; ``ticket_signer`` and ``ticket_ride_id`` bend the default one.
+    """
+    rider_key = rider_key or Ed25519PrivateKey.generate()
+    rider_public = rider_key.public_key().public_bytes(Encoding.Raw, PublicFormat.Raw)
     grant_id = os.urandom(16)
     batch_key = os.urandom(32)
-    recipient = X25519PublicKey.from_public_bytes(seal_to or vehicle_public.encryption_key_x25519)
+    if ticket == "booked":
+        ticket = ticket_signer.issue(ticket_ride_id or ride_id, rider_public, vehicle_public.vehicle_id,
+                                     now_utc_ns=not_before_utc_ns - SECOND_NS)
     grant = consent_pb2.ConsentGrant(
         ride_id=ride_id,
         grant_id=grant_id,
-        rider_public_key_ed25519=rider_key.public_key().public_bytes(Encoding.Raw, PublicFormat.Raw),
+        rider_public_key_ed25519=rider_public,
         vehicle=vehicle_public,
         fields=list(fields),
         not_before_utc_ns=not_before_utc_ns,
         not_after_utc_ns=not_before_utc_ns + validity_ns,
         purpose=purpose,
-        sealed_batch_key=_SUITE.encrypt(batch_key, recipient, info=batch_key_info(ride_id, grant_id)),
         issued_utc_ns=not_before_utc_ns,
+        batch_key=batch_key,
+        ticket=ticket,
     )
     body = grant.SerializeToString()
     signature = (signer or rider_key).sign(signing_input(GRANT_CONTEXT, body))
-    message = consent_pb2.ConsentMessage(grant=consent_pb2.SignedGrant(grant=body, signature=signature))
-    return TestGrant(ride_id, grant_id, batch_key, rider_key, not_before_utc_ns, message.SerializeToString())
+    signed = consent_pb2.SignedGrant(grant=body, signature=signature).SerializeToString()
+    recipient = X25519PublicKey.from_public_bytes(seal_to or vehicle_public.encryption_key_x25519)
+    sealed = _SUITE.encrypt(signed, recipient, info=grant_seal_info(ride_id, grant_id))
+    message = consent_pb2.ConsentMessage(sealed_grant=sealed)
+    return TestGrant(ride_id, grant_id, batch_key, rider_key, not_before_utc_ns, message.SerializeToString(),
+                     ticket if isinstance(ticket, booking_pb2.SignedRideTicket) else None)
 
 
 @pytest.fixture(scope="session")
@@ -132,7 +160,8 @@ def wire():
     import types
 
     return types.SimpleNamespace(
-        make_grant=make_grant, NOW_UTC_NS=NOW_UTC_NS, SECOND_NS=SECOND_NS, PERIOD_NS=PERIOD_NS, BOTH_FIELDS=BOTH_FIELDS
+        make_grant=make_grant, NOW_UTC_NS=NOW_UTC_NS, SECOND_NS=SECOND_NS, PERIOD_NS=PERIOD_NS, BOTH_FIELDS=BOTH_FIELDS,
+        BOOKING=BOOKING, BOOKING_KEYS=(BOOKING.public_key,),
     )
 
 

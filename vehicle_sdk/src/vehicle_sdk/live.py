@@ -17,6 +17,7 @@ from rendezvous.v1 import common_pb2
 
 from vehicle_sdk.engine import Decided, MatchEngine, box_at
 from vehicle_sdk.features import track_overlaps, window_features
+from vehicle_sdk.matching import Decision
 from vehicle_sdk.perception.pipeline import FrameResult, FrontEnd
 from vehicle_sdk.perception.types import Frame
 from vehicle_sdk.receiver import DeletionReason, VehicleReceiver
@@ -64,6 +65,8 @@ class LiveMatcher:
         engine: the matching engine.
         settle_ms: how long after a window's last frame its decision waits for the IMU to arrive.
         box_scale_xy: factor from the front end's pixels to the pixels results are reported in.
+        final_on_match: a grant's first ``match`` is published as its final one: the receiver then
+            deletes the grant's IMU ``retain_after_final_match_ns`` later (docs/receiver.md, "Retention").
         on_decision: called with each :class:`LiveDecision` (on the caller's thread).
         now_utc_ns: the vehicle's clock.
     """
@@ -73,6 +76,7 @@ class LiveMatcher:
     engine: MatchEngine
     settle_ms: float = 500.0
     box_scale_xy: tuple[float, float] = (1.0, 1.0)
+    final_on_match: bool = True
     on_decision: Callable[[LiveDecision], None] | None = None
     now_utc_ns: Callable[[], int] = time.time_ns
     decisions: list[LiveDecision] = field(default_factory=list)
@@ -139,10 +143,12 @@ class LiveMatcher:
         if result.box_px is not None:
             x, y, w, h = result.box_px
             box = common_pb2.Box(x_px=x, y_px=y, width_px=w, height_px=h)
+        final = self.final_on_match and result.decision is Decision.MATCH
         try:
             self.receiver.publish_result(ride_id, grant_id, result.decision.to_wire(),
                                          track_id=result.track_id if result.track_id is not None else 0, box=box,
-                                         confidence=result.confidence, window_start_utc_ns=t0, window_end_utc_ns=t1)
+                                         confidence=result.confidence, window_start_utc_ns=t0, window_end_utc_ns=t1,
+                                         final=final)
         except KeyError:
             return False
         return True

@@ -36,9 +36,11 @@ from vehicle_sdk.matching import EvidenceOptions
 from vehicle_sdk.perception.features_command import add_front_end_arguments, build_front_end
 from vehicle_sdk.perception.recording import Recording, RecordingError
 from vehicle_sdk.perception.sources import CameraSource, FrameSourceError, VideoFileSource
-from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
+from vehicle_sdk.receiver import CoreLimits, DeletionReason, VehicleReceiver, VehicleReceiverOptions
+from vehicle_sdk.receiver.cli import add_trust_arguments, start_receiver, tombstones_path
 from vehicle_sdk.results import WindowResult, write_results
 from vehicle_sdk.rides_file import RidesChange, RidesFile
+from vehicle_sdk.vehicle_keys import VehicleKeys
 from vehicle_sdk.visualize import AnnotatedVideoWriter, draw_overlay, draw_timeline, write_png
 
 
@@ -46,6 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("run", help="live: receive phones, track people, decide and publish matches",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--keys", type=Path, required=True, help="vehicle key file (python -m vehicle_sdk keygen)")
+    add_trust_arguments(parser)
     parser.add_argument("--ride", action="append", default=[], help="ride id to follow all along (repeatable)")
     parser.add_argument("--rides-file", type=Path, metavar="PATH",
                         help="text file of ride ids, one per line, re-read while running: rides added are followed, "
@@ -66,6 +69,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--allow-missing-models", action="store_true",
                         help="without exported encoders, run everything else and report every window uncertain")
     add_front_end_arguments(parser)
+    parser.add_argument("--retain-after-match-s", type=float, default=30.0, metavar="S",
+                        help="delete a rider's IMU this long after the vehicle's first match for them (default 30)")
     parser.add_argument("--settle-ms", type=float, default=500.0,
                         help="wait after a window's last frame for the phones' last batches of it")
     parser.add_argument("--seconds", type=float, help="stop after this long (default: end of the source or Ctrl-C)")
@@ -109,6 +114,12 @@ def _clock_shift_ns(receiver: VehicleReceiver, recording: Recording, device: str
     return None
 
 
+def _forget(engine: MatchEngine, ride_id: str, grant_id: bytes, reason: DeletionReason) -> None:
+    """A grant's IMU was deleted (revoked, expired, rendezvous complete): drop its evidence and say so."""
+    engine.forget(device_name(ride_id, grant_id))
+    print(json.dumps({"event": "deleted", "device": device_name(ride_id, grant_id), "reason": reason.value}), flush=True)
+
+
 def _decision_line(decision: LiveDecision, frame_rate: float, evidence: EvidenceOptions) -> str:
     """The decision as one JSON line; ``crossing`` says the named track overlapped another and ``still_phone`` that the
     phone was still among several candidates (the two reasons a sure pick can be ``uncertain``)."""
@@ -139,6 +150,9 @@ def run(args: argparse.Namespace) -> int:
         print("run: give --ride or --rides-file", file=sys.stderr)
         return 2
     try:
+        keys = VehicleKeys.load(args.keys)
+        rides_file = RidesFile(args.rides_file) if args.rides_file is not None else None
+        first_rides = rides_file.first_poll() if rides_file is not None else None
         try:
             encoders: Encoders | EncoderEnsemble | None = load_models(args.models, args.precision)
         except ModelsMissingError:
@@ -148,16 +162,19 @@ def run(args: argparse.Namespace) -> int:
         engine = MatchEngine(encoders)
         recording = Recording.open(args.recording) if args.recording else None
         front_end, _ = build_front_end(args, recording, recording.scene.fps if recording else 30.0)
-        receiver_options = VehicleReceiverOptions(key_file=args.keys, rides=tuple(args.ride),
+        limits = CoreLimits(retain_after_final_match_ns=int(args.retain_after_match_s * 1e9))
+        receiver_options = VehicleReceiverOptions(keys=keys, booking_keys=tuple(args.booking_key),
+                                                  tombstones_file=tombstones_path(args), limits=limits,
+                                                  rides=tuple(args.ride),
                                                   connect_endpoints=tuple(args.connect),
                                                   listen_endpoints=tuple(args.listen),
                                                   zenoh_config_file=args.zenoh_config,
-                                                  on_deleted=lambda ride, grant, _: engine.forget(device_name(ride, grant)))
+                                                  on_deleted=lambda ride, grant, reason: _forget(engine, ride, grant, reason))
     except (ModelsMissingError, ModelCardError) as error:
-        print(f"run: {error}", file=sys.stderr)
+        print(f"run: error: {error}", file=sys.stderr)
         return 3
     except (RecordingError, FrameSourceError, ValueError, OSError) as error:
-        print(f"run: {error}", file=sys.stderr)
+        print(f"run: error: {error}", file=sys.stderr)
         return 2
     loaded = encoders.describe() if encoders is not None else "none: no exported encoders, every window is uncertain"
     print(json.dumps({"event": "models", "loaded": loaded, "calibrated": engine.options.calibrated}), flush=True)
@@ -165,9 +182,13 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     started = time.monotonic()
-    rides_file = RidesFile(args.rides_file) if args.rides_file is not None else None
-    with VehicleReceiver(receiver_options) as receiver:
+    started_receiver = start_receiver(receiver_options, "run")
+    if started_receiver is None:
+        return 2
+    with started_receiver as receiver:
         print(json.dumps({"event": "listening", "endpoints": list(args.listen), "rides": list(args.ride)}), flush=True)
+        if first_rides is not None:
+            _apply_rides(receiver, first_rides, set(args.ride))
         next_poll = time.monotonic()
 
         def poll_rides() -> None:

@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x19rendezvous/v1/clock.proto\x12\rrendezvous.v1\";\n\nClockProbe\x12\x10\n\x08probe_id\x18\x01 \x01(\x04\x12\x1b\n\x13vehicle_send_utc_ns\x18\x02 \x01(\x03\"t\n\nClockReply\x12\x10\n\x08probe_id\x18\x01 \x01(\x04\x12\x1b\n\x13vehicle_send_utc_ns\x18\x02 \x01(\x03\x12\x1c\n\x14phone_receive_utc_ns\x18\x03 \x01(\x03\x12\x19\n\x11phone_send_utc_ns\x18\x04 \x01(\x03\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x19rendezvous/v1/clock.proto\x12\rrendezvous.v1\"N\n\nClockProbe\x12\x10\n\x08probe_id\x18\x01 \x01(\x04\x12\x1b\n\x13vehicle_send_utc_ns\x18\x02 \x01(\x03\x12\x11\n\tchallenge\x18\x03 \x01(\x0c\"\x87\x01\n\nClockReply\x12\x10\n\x08probe_id\x18\x01 \x01(\x04\x12\x1b\n\x13vehicle_send_utc_ns\x18\x02 \x01(\x03\x12\x1c\n\x14phone_receive_utc_ns\x18\x03 \x01(\x03\x12\x19\n\x11phone_send_utc_ns\x18\x04 \x01(\x03\x12\x11\n\tchallenge\x18\x05 \x01(\x0c\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -32,7 +32,7 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'rendezvous.v1.clock_pb2', _
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_CLOCKPROBE']._serialized_start=44
-  _globals['_CLOCKPROBE']._serialized_end=103
-  _globals['_CLOCKREPLY']._serialized_start=105
-  _globals['_CLOCKREPLY']._serialized_end=221
+  _globals['_CLOCKPROBE']._serialized_end=122
+  _globals['_CLOCKREPLY']._serialized_start=125
+  _globals['_CLOCKREPLY']._serialized_end=260
 # @@protoc_insertion_point(module_scope)

@@ -24,17 +24,19 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1arendezvous/v1/common.proto\x12\rrendezvous.v1\"F\n\x03\x42ox\x12\x0c\n\x04x_px\x18\x01 \x01(\x02\x12\x0c\n\x04y_px\x18\x02 \x01(\x02\x12\x10\n\x08width_px\x18\x03 \x01(\x02\x12\x11\n\theight_px\x18\x04 \x01(\x02\"b\n\x10VehiclePublicKey\x12\x12\n\nvehicle_id\x18\x01 \x01(\t\x12\x1d\n\x15\x65ncryption_key_x25519\x18\x02 \x01(\x0c\x12\x1b\n\x13signing_key_ed25519\x18\x03 \x01(\x0c*^\n\x08ImuField\x12\x19\n\x15IMU_FIELD_UNSPECIFIED\x10\x00\x12\x1a\n\x16IMU_FIELD_ACCELERATION\x10\x01\x12\x1b\n\x17IMU_FIELD_ROTATION_RATE\x10\x02\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1arendezvous/v1/common.proto\x12\rrendezvous.v1\"F\n\x03\x42ox\x12\x0c\n\x04x_px\x18\x01 \x01(\x02\x12\x0c\n\x04y_px\x18\x02 \x01(\x02\x12\x10\n\x08width_px\x18\x03 \x01(\x02\x12\x11\n\theight_px\x18\x04 \x01(\x02\"b\n\x10VehiclePublicKey\x12\x12\n\nvehicle_id\x18\x01 \x01(\t\x12\x1d\n\x15\x65ncryption_key_x25519\x18\x02 \x01(\x0c\x12\x1b\n\x13signing_key_ed25519\x18\x03 \x01(\x0c\"+\n\x06Sealed\x12\r\n\x05nonce\x18\x01 \x01(\x0c\x12\x12\n\nciphertext\x18\x02 \x01(\x0c*^\n\x08ImuField\x12\x19\n\x15IMU_FIELD_UNSPECIFIED\x10\x00\x12\x1a\n\x16IMU_FIELD_ACCELERATION\x10\x01\x12\x1b\n\x17IMU_FIELD_ROTATION_RATE\x10\x02\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'rendezvous.v1.common_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_IMUFIELD']._serialized_start=217
-  _globals['_IMUFIELD']._serialized_end=311
+  _globals['_IMUFIELD']._serialized_start=262
+  _globals['_IMUFIELD']._serialized_end=356
   _globals['_BOX']._serialized_start=45
   _globals['_BOX']._serialized_end=115
   _globals['_VEHICLEPUBLICKEY']._serialized_start=117
   _globals['_VEHICLEPUBLICKEY']._serialized_end=215
+  _globals['_SEALED']._serialized_start=217
+  _globals['_SEALED']._serialized_end=260
 # @@protoc_insertion_point(module_scope)

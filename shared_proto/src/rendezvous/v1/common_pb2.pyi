@@ -35,3 +35,11 @@ class VehiclePublicKey(_message.Message):
     encryption_key_x25519: bytes
     signing_key_ed25519: bytes
     def __init__(self, vehicle_id: _Optional[str] = ..., encryption_key_x25519: _Optional[bytes] = ..., signing_key_ed25519: _Optional[bytes] = ...) -> None: ...
+
+class Sealed(_message.Message):
+    __slots__ = ("nonce", "ciphertext")
+    NONCE_FIELD_NUMBER: _ClassVar[int]
+    CIPHERTEXT_FIELD_NUMBER: _ClassVar[int]
+    nonce: bytes
+    ciphertext: bytes
+    def __init__(self, nonce: _Optional[bytes] = ..., ciphertext: _Optional[bytes] = ...) -> None: ...

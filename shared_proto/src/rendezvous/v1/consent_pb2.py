@@ -22,26 +22,27 @@ _runtime_version.ValidateProtobufRuntimeVersion(
 _sym_db = _symbol_database.Default()
 
 
+from rendezvous.v1 import booking_pb2 as rendezvous_dot_v1_dot_booking__pb2
 from rendezvous.v1 import common_pb2 as rendezvous_dot_v1_dot_common__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1brendezvous/v1/consent.proto\x12\rrendezvous.v1\x1a\x1arendezvous/v1/common.proto\"\xbd\x02\n\x0c\x43onsentGrant\x12\x0f\n\x07ride_id\x18\x01 \x01(\t\x12\x10\n\x08grant_id\x18\x02 \x01(\x0c\x12 \n\x18rider_public_key_ed25519\x18\x03 \x01(\x0c\x12\x30\n\x07vehicle\x18\x04 \x01(\x0b\x32\x1f.rendezvous.v1.VehiclePublicKey\x12\'\n\x06\x66ields\x18\x05 \x03(\x0e\x32\x17.rendezvous.v1.ImuField\x12\x19\n\x11not_before_utc_ns\x18\x06 \x01(\x03\x12\x18\n\x10not_after_utc_ns\x18\x07 \x01(\x03\x12\'\n\x07purpose\x18\x08 \x01(\x0e\x32\x16.rendezvous.v1.Purpose\x12\x18\n\x10sealed_batch_key\x18\t \x01(\x0c\x12\x15\n\rissued_utc_ns\x18\n \x01(\x03\"/\n\x0bSignedGrant\x12\r\n\x05grant\x18\x01 \x01(\x0c\x12\x11\n\tsignature\x18\x02 \x01(\x0c\"G\n\nRevocation\x12\x0f\n\x07ride_id\x18\x01 \x01(\t\x12\x10\n\x08grant_id\x18\x02 \x01(\x0c\x12\x16\n\x0erevoked_utc_ns\x18\x03 \x01(\x03\"9\n\x10SignedRevocation\x12\x12\n\nrevocation\x18\x01 \x01(\x0c\x12\x11\n\tsignature\x18\x02 \x01(\x0c\"|\n\x0e\x43onsentMessage\x12+\n\x05grant\x18\x01 \x01(\x0b\x32\x1a.rendezvous.v1.SignedGrantH\x00\x12\x35\n\nrevocation\x18\x02 \x01(\x0b\x32\x1f.rendezvous.v1.SignedRevocationH\x00\x42\x06\n\x04\x62ody*:\n\x07Purpose\x12\x17\n\x13PURPOSE_UNSPECIFIED\x10\x00\x12\x16\n\x12PURPOSE_RENDEZVOUS\x10\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1brendezvous/v1/consent.proto\x12\rrendezvous.v1\x1a\x1brendezvous/v1/booking.proto\x1a\x1arendezvous/v1/common.proto\"\xff\x02\n\x0c\x43onsentGrant\x12\x0f\n\x07ride_id\x18\x01 \x01(\t\x12\x10\n\x08grant_id\x18\x02 \x01(\x0c\x12 \n\x18rider_public_key_ed25519\x18\x03 \x01(\x0c\x12\x30\n\x07vehicle\x18\x04 \x01(\x0b\x32\x1f.rendezvous.v1.VehiclePublicKey\x12\'\n\x06\x66ields\x18\x05 \x03(\x0e\x32\x17.rendezvous.v1.ImuField\x12\x19\n\x11not_before_utc_ns\x18\x06 \x01(\x03\x12\x18\n\x10not_after_utc_ns\x18\x07 \x01(\x03\x12\'\n\x07purpose\x18\x08 \x01(\x0e\x32\x16.rendezvous.v1.Purpose\x12\x15\n\rissued_utc_ns\x18\n \x01(\x03\x12\x11\n\tbatch_key\x18\x0b \x01(\x0c\x12/\n\x06ticket\x18\x0c \x01(\x0b\x32\x1f.rendezvous.v1.SignedRideTicketJ\x04\x08\t\x10\nR\x10sealed_batch_key\"/\n\x0bSignedGrant\x12\r\n\x05grant\x18\x01 \x01(\x0c\x12\x11\n\tsignature\x18\x02 \x01(\x0c\"G\n\nRevocation\x12\x0f\n\x07ride_id\x18\x01 \x01(\t\x12\x10\n\x08grant_id\x18\x02 \x01(\x0c\x12\x16\n\x0erevoked_utc_ns\x18\x03 \x01(\x03\"9\n\x10SignedRevocation\x12\x12\n\nrevocation\x18\x01 \x01(\x0c\x12\x11\n\tsignature\x18\x02 \x01(\x0c\"p\n\x0e\x43onsentMessage\x12\x16\n\x0csealed_grant\x18\x03 \x01(\x0cH\x00\x12\x32\n\x11sealed_revocation\x18\x04 \x01(\x0b\x32\x15.rendezvous.v1.SealedH\x00\x42\x06\n\x04\x62odyJ\x04\x08\x01\x10\x02J\x04\x08\x02\x10\x03*:\n\x07Purpose\x12\x17\n\x13PURPOSE_UNSPECIFIED\x10\x00\x12\x16\n\x12PURPOSE_RENDEZVOUS\x10\x01\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'rendezvous.v1.consent_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_PURPOSE']._serialized_start=701
-  _globals['_PURPOSE']._serialized_end=759
-  _globals['_CONSENTGRANT']._serialized_start=75
-  _globals['_CONSENTGRANT']._serialized_end=392
-  _globals['_SIGNEDGRANT']._serialized_start=394
-  _globals['_SIGNEDGRANT']._serialized_end=441
-  _globals['_REVOCATION']._serialized_start=443
-  _globals['_REVOCATION']._serialized_end=514
-  _globals['_SIGNEDREVOCATION']._serialized_start=516
-  _globals['_SIGNEDREVOCATION']._serialized_end=573
-  _globals['_CONSENTMESSAGE']._serialized_start=575
-  _globals['_CONSENTMESSAGE']._serialized_end=699
+  _globals['_PURPOSE']._serialized_start=784
+  _globals['_PURPOSE']._serialized_end=842
+  _globals['_CONSENTGRANT']._serialized_start=104
+  _globals['_CONSENTGRANT']._serialized_end=487
+  _globals['_SIGNEDGRANT']._serialized_start=489
+  _globals['_SIGNEDGRANT']._serialized_end=536
+  _globals['_REVOCATION']._serialized_start=538
+  _globals['_REVOCATION']._serialized_end=609
+  _globals['_SIGNEDREVOCATION']._serialized_start=611
+  _globals['_SIGNEDREVOCATION']._serialized_end=668
+  _globals['_CONSENTMESSAGE']._serialized_start=670
+  _globals['_CONSENTMESSAGE']._serialized_end=782
 # @@protoc_insertion_point(module_scope)

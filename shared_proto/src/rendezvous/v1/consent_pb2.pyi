@@ -1,3 +1,4 @@
+from rendezvous.v1 import booking_pb2 as _booking_pb2
 from rendezvous.v1 import common_pb2 as _common_pb2
 from google.protobuf.internal import containers as _containers
 from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
@@ -16,7 +17,7 @@ PURPOSE_UNSPECIFIED: Purpose
 PURPOSE_RENDEZVOUS: Purpose
 
 class ConsentGrant(_message.Message):
-    __slots__ = ("ride_id", "grant_id", "rider_public_key_ed25519", "vehicle", "fields", "not_before_utc_ns", "not_after_utc_ns", "purpose", "sealed_batch_key", "issued_utc_ns")
+    __slots__ = ("ride_id", "grant_id", "rider_public_key_ed25519", "vehicle", "fields", "not_before_utc_ns", "not_after_utc_ns", "purpose", "issued_utc_ns", "batch_key", "ticket")
     RIDE_ID_FIELD_NUMBER: _ClassVar[int]
     GRANT_ID_FIELD_NUMBER: _ClassVar[int]
     RIDER_PUBLIC_KEY_ED25519_FIELD_NUMBER: _ClassVar[int]
@@ -25,8 +26,9 @@ class ConsentGrant(_message.Message):
     NOT_BEFORE_UTC_NS_FIELD_NUMBER: _ClassVar[int]
     NOT_AFTER_UTC_NS_FIELD_NUMBER: _ClassVar[int]
     PURPOSE_FIELD_NUMBER: _ClassVar[int]
-    SEALED_BATCH_KEY_FIELD_NUMBER: _ClassVar[int]
     ISSUED_UTC_NS_FIELD_NUMBER: _ClassVar[int]
+    BATCH_KEY_FIELD_NUMBER: _ClassVar[int]
+    TICKET_FIELD_NUMBER: _ClassVar[int]
     ride_id: str
     grant_id: bytes
     rider_public_key_ed25519: bytes
@@ -35,9 +37,10 @@ class ConsentGrant(_message.Message):
     not_before_utc_ns: int
     not_after_utc_ns: int
     purpose: Purpose
-    sealed_batch_key: bytes
     issued_utc_ns: int
-    def __init__(self, ride_id: _Optional[str] = ..., grant_id: _Optional[bytes] = ..., rider_public_key_ed25519: _Optional[bytes] = ..., vehicle: _Optional[_Union[_common_pb2.VehiclePublicKey, _Mapping]] = ..., fields: _Optional[_Iterable[_Union[_common_pb2.ImuField, str]]] = ..., not_before_utc_ns: _Optional[int] = ..., not_after_utc_ns: _Optional[int] = ..., purpose: _Optional[_Union[Purpose, str]] = ..., sealed_batch_key: _Optional[bytes] = ..., issued_utc_ns: _Optional[int] = ...) -> None: ...
+    batch_key: bytes
+    ticket: _booking_pb2.SignedRideTicket
+    def __init__(self, ride_id: _Optional[str] = ..., grant_id: _Optional[bytes] = ..., rider_public_key_ed25519: _Optional[bytes] = ..., vehicle: _Optional[_Union[_common_pb2.VehiclePublicKey, _Mapping]] = ..., fields: _Optional[_Iterable[_Union[_common_pb2.ImuField, str]]] = ..., not_before_utc_ns: _Optional[int] = ..., not_after_utc_ns: _Optional[int] = ..., purpose: _Optional[_Union[Purpose, str]] = ..., issued_utc_ns: _Optional[int] = ..., batch_key: _Optional[bytes] = ..., ticket: _Optional[_Union[_booking_pb2.SignedRideTicket, _Mapping]] = ...) -> None: ...
 
 class SignedGrant(_message.Message):
     __slots__ = ("grant", "signature")
@@ -66,9 +69,9 @@ class SignedRevocation(_message.Message):
     def __init__(self, revocation: _Optional[bytes] = ..., signature: _Optional[bytes] = ...) -> None: ...
 
 class ConsentMessage(_message.Message):
-    __slots__ = ("grant", "revocation")
-    GRANT_FIELD_NUMBER: _ClassVar[int]
-    REVOCATION_FIELD_NUMBER: _ClassVar[int]
-    grant: SignedGrant
-    revocation: SignedRevocation
-    def __init__(self, grant: _Optional[_Union[SignedGrant, _Mapping]] = ..., revocation: _Optional[_Union[SignedRevocation, _Mapping]] = ...) -> None: ...
+    __slots__ = ("sealed_grant", "sealed_revocation")
+    SEALED_GRANT_FIELD_NUMBER: _ClassVar[int]
+    SEALED_REVOCATION_FIELD_NUMBER: _ClassVar[int]
+    sealed_grant: bytes
+    sealed_revocation: _common_pb2.Sealed
+    def __init__(self, sealed_grant: _Optional[bytes] = ..., sealed_revocation: _Optional[_Union[_common_pb2.Sealed, _Mapping]] = ...) -> None: ...

@@ -25,7 +25,7 @@ _sym_db = _symbol_database.Default()
 from rendezvous.v1 import common_pb2 as rendezvous_dot_v1_dot_common__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x17rendezvous/v1/imu.proto\x12\rrendezvous.v1\x1a\x1arendezvous/v1/common.proto\"\xc2\x02\n\x08ImuBatch\x12\x10\n\x08sequence\x18\x01 \x01(\x04\x12\x1b\n\x13\x66irst_sample_utc_ns\x18\x02 \x01(\x03\x12\x18\n\x10sample_period_ns\x18\x03 \x01(\x03\x12\x14\n\x0csample_count\x18\x04 \x01(\r\x12\'\n\x06\x66ields\x18\x05 \x03(\x0e\x32\x17.rendezvous.v1.ImuField\x12\x1a\n\x12\x61\x63\x63\x65leration_scale\x18\x06 \x01(\x02\x12\x1b\n\x13rotation_rate_scale\x18\x07 \x01(\x02\x12!\n\x19\x61\x63\x63\x65leration_delta_counts\x18\x08 \x03(\x11\x12\"\n\x1arotation_rate_delta_counts\x18\t \x03(\x11\x12\x10\n\x08gap_mask\x18\n \x01(\x0c\x12\x1c\n\x14\x63lock_uncertainty_ns\x18\x0b \x01(\x03\"T\n\x0bSealedBatch\x12\x10\n\x08grant_id\x18\x01 \x01(\x0c\x12\x10\n\x08sequence\x18\x02 \x01(\x04\x12\r\n\x05nonce\x18\x03 \x01(\x0c\x12\x12\n\nciphertext\x18\x04 \x01(\x0c\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x17rendezvous/v1/imu.proto\x12\rrendezvous.v1\x1a\x1arendezvous/v1/common.proto\"\xd3\x02\n\x08ImuBatch\x12\x10\n\x08sequence\x18\x01 \x01(\x04\x12\x1b\n\x13\x66irst_sample_utc_ns\x18\x02 \x01(\x03\x12\x18\n\x10sample_period_ns\x18\x03 \x01(\x03\x12\x14\n\x0csample_count\x18\x04 \x01(\r\x12\'\n\x06\x66ields\x18\x05 \x03(\x0e\x32\x17.rendezvous.v1.ImuField\x12\x1a\n\x12\x61\x63\x63\x65leration_scale\x18\x06 \x01(\x02\x12\x1b\n\x13rotation_rate_scale\x18\x07 \x01(\x02\x12!\n\x19\x61\x63\x63\x65leration_delta_counts\x18\x08 \x03(\x11\x12\"\n\x1arotation_rate_delta_counts\x18\t \x03(\x11\x12\x10\n\x08gap_mask\x18\n \x01(\x0c\x12\x1c\n\x14\x63lock_uncertainty_ns\x18\x0b \x01(\x03\x12\x0f\n\x07padding\x18\x0c \x01(\x0c\"T\n\x0bSealedBatch\x12\x10\n\x08grant_id\x18\x01 \x01(\x0c\x12\x10\n\x08sequence\x18\x02 \x01(\x04\x12\r\n\x05nonce\x18\x03 \x01(\x0c\x12\x12\n\nciphertext\x18\x04 \x01(\x0c\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,7 +33,7 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'rendezvous.v1.imu_pb2', _gl
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_IMUBATCH']._serialized_start=71
-  _globals['_IMUBATCH']._serialized_end=393
-  _globals['_SEALEDBATCH']._serialized_start=395
-  _globals['_SEALEDBATCH']._serialized_end=479
+  _globals['_IMUBATCH']._serialized_end=410
+  _globals['_SEALEDBATCH']._serialized_start=412
+  _globals['_SEALEDBATCH']._serialized_end=496
 # @@protoc_insertion_point(module_scope)

@@ -8,7 +8,7 @@ from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class ImuBatch(_message.Message):
-    __slots__ = ("sequence", "first_sample_utc_ns", "sample_period_ns", "sample_count", "fields", "acceleration_scale", "rotation_rate_scale", "acceleration_delta_counts", "rotation_rate_delta_counts", "gap_mask", "clock_uncertainty_ns")
+    __slots__ = ("sequence", "first_sample_utc_ns", "sample_period_ns", "sample_count", "fields", "acceleration_scale", "rotation_rate_scale", "acceleration_delta_counts", "rotation_rate_delta_counts", "gap_mask", "clock_uncertainty_ns", "padding")
     SEQUENCE_FIELD_NUMBER: _ClassVar[int]
     FIRST_SAMPLE_UTC_NS_FIELD_NUMBER: _ClassVar[int]
     SAMPLE_PERIOD_NS_FIELD_NUMBER: _ClassVar[int]
@@ -20,6 +20,7 @@ class ImuBatch(_message.Message):
     ROTATION_RATE_DELTA_COUNTS_FIELD_NUMBER: _ClassVar[int]
     GAP_MASK_FIELD_NUMBER: _ClassVar[int]
     CLOCK_UNCERTAINTY_NS_FIELD_NUMBER: _ClassVar[int]
+    PADDING_FIELD_NUMBER: _ClassVar[int]
     sequence: int
     first_sample_utc_ns: int
     sample_period_ns: int
@@ -31,7 +32,8 @@ class ImuBatch(_message.Message):
     rotation_rate_delta_counts: _containers.RepeatedScalarFieldContainer[int]
     gap_mask: bytes
     clock_uncertainty_ns: int
-    def __init__(self, sequence: _Optional[int] = ..., first_sample_utc_ns: _Optional[int] = ..., sample_period_ns: _Optional[int] = ..., sample_count: _Optional[int] = ..., fields: _Optional[_Iterable[_Union[_common_pb2.ImuField, str]]] = ..., acceleration_scale: _Optional[float] = ..., rotation_rate_scale: _Optional[float] = ..., acceleration_delta_counts: _Optional[_Iterable[int]] = ..., rotation_rate_delta_counts: _Optional[_Iterable[int]] = ..., gap_mask: _Optional[bytes] = ..., clock_uncertainty_ns: _Optional[int] = ...) -> None: ...
+    padding: bytes
+    def __init__(self, sequence: _Optional[int] = ..., first_sample_utc_ns: _Optional[int] = ..., sample_period_ns: _Optional[int] = ..., sample_count: _Optional[int] = ..., fields: _Optional[_Iterable[_Union[_common_pb2.ImuField, str]]] = ..., acceleration_scale: _Optional[float] = ..., rotation_rate_scale: _Optional[float] = ..., acceleration_delta_counts: _Optional[_Iterable[int]] = ..., rotation_rate_delta_counts: _Optional[_Iterable[int]] = ..., gap_mask: _Optional[bytes] = ..., clock_uncertainty_ns: _Optional[int] = ..., padding: _Optional[bytes] = ...) -> None: ...
 
 class SealedBatch(_message.Message):
     __slots__ = ("grant_id", "sequence", "nonce", "ciphertext")

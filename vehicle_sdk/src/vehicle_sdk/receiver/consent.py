@@ -1,23 +1,29 @@
-"""Pure consent checks: is this SignedGrant a valid grant *to this vehicle, now*; is this revocation
-signed by the grant's rider (docs/protocol.md, "Consent"). No I/O; the clock is an argument."""
+"""Pure consent checks: does this sealed grant open for this vehicle, is it a valid grant of a booked
+rider *to this vehicle, now*; is this sealed revocation the grant's rider's (docs/protocol.md,
+"Consent" and "Trust"). No I/O; the clock is an argument."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from collections.abc import Sequence
+
 from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 from google.protobuf.message import DecodeError
-from phone_sdk.consent import ConsentError, open_batch_key
-from rendezvous.v1 import common_pb2, consent_pb2
+from rendezvous.v1 import booking_pb2, common_pb2, consent_pb2
+from shared_proto.booking import TicketError, verify_ticket
 from shared_proto.contract import (
+    BATCH_KEY_BYTES,
     ED25519_KEY_BYTES,
     GRANT_CONTEXT,
     GRANT_ID_BYTES,
     MAX_GRANT_VALIDITY_NS,
     REVOCATION_CONTEXT,
+    SEAL_REVOCATION,
     signing_input,
 )
+from shared_proto.sealing import SealError, open_grant, open_sealed
 
 from vehicle_sdk.receiver.rejections import RejectReason, Rejected
 from vehicle_sdk.vehicle_keys import VehicleKeys
@@ -61,19 +67,38 @@ def _verify_signature(public_key: bytes, signature: bytes, context: bytes, messa
         raise Rejected(RejectReason.FORGED_SIGNATURE, "signature does not verify under the rider key") from error
 
 
+def open_signed_grant(
+    sealed_grant: bytes, vehicle: VehicleKeys, ride_id: str, grant_id: bytes
+) -> consent_pb2.SignedGrant:
+    """The SignedGrant sealed to this vehicle for this ride and grant id, or :class:`Rejected`.
+
+    A grant that does not open is, in a busy zone, almost always another vehicle's: ``FOREIGN``.
+    """
+    try:
+        plaintext = open_grant(sealed_grant, vehicle.encryption_private_key, ride_id, grant_id)
+    except SealError as error:
+        raise Rejected(RejectReason.FOREIGN, "sealed grant does not open with this vehicle's key") from error
+    try:
+        return consent_pb2.SignedGrant.FromString(plaintext)
+    except (DecodeError, ValueError) as error:
+        raise Rejected(RejectReason.GARBAGE, f"sealed grant holds no SignedGrant: {error}") from error
+
+
 def verify_grant(
     signed: consent_pb2.SignedGrant,
     *,
     vehicle: VehicleKeys,
+    booking_keys: Sequence[booking_pb2.BookingPublicKey],
     ride_id: str,
     now_utc_ns: int,
     clock_tolerance_ns: int = DEFAULT_CLOCK_TOLERANCE_NS,
     max_validity_ns: int = MAX_GRANT_VALIDITY_NS,
 ) -> VerifiedGrant:
-    """Check ``signed`` as docs/protocol.md lists and open its batch key, or raise :class:`Rejected`.
+    """Check ``signed`` as docs/protocol.md lists, its ride ticket included, or raise :class:`Rejected`.
 
-    The audience is checked before the signature, so grants to other vehicles cost no public-key
-    operation. ``grant_id``, if the caller knows it from the key expression, is checked by the caller.
+    The ticket must be signed by one of ``booking_keys`` for this ride, the grant's rider key and this
+    vehicle: without it a grant proves only that its own key signed it. ``grant_id``, known to the
+    caller from the key expression, is checked by the caller.
     """
     try:
         grant = consent_pb2.ConsentGrant.FromString(signed.grant)
@@ -103,10 +128,22 @@ def verify_grant(
         raise Rejected(RejectReason.EXPIRED, f"expired {now_utc_ns - grant.not_after_utc_ns} ns ago")
     if now_utc_ns < grant.not_before_utc_ns - clock_tolerance_ns:
         raise Rejected(RejectReason.NOT_YET_VALID, f"valid in {grant.not_before_utc_ns - now_utc_ns} ns")
+    if not grant.HasField("ticket"):
+        raise Rejected(RejectReason.UNBOOKED, "grant carries no ride ticket")
     try:
-        batch_key = open_batch_key(grant, vehicle.encryption_private_key)
-    except ConsentError as error:
-        raise Rejected(RejectReason.SEALED_KEY_UNOPENABLE, str(error)) from error
+        verify_ticket(
+            grant.ticket,
+            booking_keys,
+            ride_id=ride_id,
+            rider_public_key_ed25519=grant.rider_public_key_ed25519,
+            vehicle_id=own.vehicle_id,
+            now_utc_ns=now_utc_ns,
+            clock_tolerance_ns=clock_tolerance_ns,
+        )
+    except TicketError as error:
+        raise Rejected(RejectReason.UNBOOKED, f"ride ticket refused: {error}") from error
+    if len(grant.batch_key) != BATCH_KEY_BYTES:
+        raise Rejected(RejectReason.GARBAGE, f"batch key is {len(grant.batch_key)} bytes")
     return VerifiedGrant(
         ride_id=ride_id,
         grant_id=grant.grant_id,
@@ -115,12 +152,20 @@ def verify_grant(
         not_before_utc_ns=grant.not_before_utc_ns,
         not_after_utc_ns=grant.not_after_utc_ns,
         grant_bytes=signed.grant,
-        batch_key=batch_key,
+        batch_key=grant.batch_key,
     )
 
 
-def verify_revocation(signed: consent_pb2.SignedRevocation, grant: VerifiedGrant) -> consent_pb2.Revocation:
-    """The revocation of ``grant`` if ``signed`` is one, signed by the grant's rider; else :class:`Rejected`."""
+def verify_revocation(sealed: common_pb2.Sealed, grant: VerifiedGrant) -> consent_pb2.Revocation:
+    """The revocation of ``grant`` if ``sealed`` opens under its key to one signed by its rider; else :class:`Rejected`."""
+    try:
+        signed = consent_pb2.SignedRevocation.FromString(
+            open_sealed(SEAL_REVOCATION, grant.batch_key, grant.ride_id, grant.grant_id, sealed)
+        )
+    except SealError as error:
+        raise Rejected(RejectReason.TAMPERED, f"revocation does not open under the grant's key: {error}") from error
+    except (DecodeError, ValueError) as error:
+        raise Rejected(RejectReason.GARBAGE, f"not a SignedRevocation: {error}") from error
     try:
         revocation = consent_pb2.Revocation.FromString(signed.revocation)
     except (DecodeError, ValueError) as error:

@@ -27,7 +27,8 @@ class RejectReason(str, Enum):
     VALIDITY_TOO_LONG = "validity_too_long"
     EXPIRED = "expired"
     NOT_YET_VALID = "not_yet_valid"
-    SEALED_KEY_UNOPENABLE = "sealed_key_unopenable"
+    UNBOOKED = "unbooked"
+    TOO_MANY_GRANTS = "too_many_grants"
     CONFLICTING_GRANT = "conflicting_grant"
     REVOKED = "revoked"
     UNKNOWN_GRANT = "unknown_grant"
@@ -38,6 +39,7 @@ class RejectReason(str, Enum):
     SEQUENCE_MISMATCH = "sequence_mismatch"
     OUT_OF_GRANT = "out_of_grant"
     BAD_CLOCK_REPLY = "bad_clock_reply"
+    TOO_MANY_PEERS = "too_many_peers"
 
 
 # Batches of grants this vehicle does not hold are the normal traffic of a busy network, not an

@@ -1,17 +1,21 @@
 """``VehicleReceiver``: the thin Zenoh adapter around :class:`ReceiverCore`.
 
 It owns one Zenoh session and the vehicle's keys. For every ride it follows it subscribes to the
-ride's grants and phone liveliness, and to the sealed batches of each grant it holds (so Zenoh never
-even delivers the batches of grants to other vehicles), declares the vehicle's own liveliness token,
-fetches grants and batch history a late start missed, probes the phone's clock, enforces retention,
-and publishes signed MatchResults. Everything a peer sends goes through the core's checks; nothing a
-peer sends can stop it.
+ride's grants and phone liveliness (under the ride's tag, never its id), and to the sealed batches of
+each grant it holds (so Zenoh never even delivers the batches of grants to other vehicles), declares
+the vehicle's own liveliness token, fetches grants and batch history a late start missed, probes each
+phone's clock, enforces retention, and puts sealed, signed MatchResults.
+
+No query ever waits on a peer: every get is asynchronous (its replies are handled on Zenoh's
+threads as they come, and Zenoh ends it at its timeout), and there is at most one grant query per
+ride, one history query and one clock probe per grant in flight at a time, so a silent or slow peer
+delays nothing else and the number of pending queries is bounded by the rides and grants held.
+Everything a peer sends goes through the core's checks; nothing a peer sends can stop it.
 """
 
 from __future__ import annotations
 
 import itertools
-import queue
 import threading
 import time
 from collections.abc import Callable
@@ -20,20 +24,48 @@ from pathlib import Path
 
 import zenoh
 from phone_sdk.zenoh_config import session_config
-from rendezvous.v1 import clock_pb2, common_pb2, match_pb2
+from rendezvous.v1 import booking_pb2, common_pb2, match_pb2
+from shared_proto.booking import TicketError, booking_key_from_text
 from shared_proto.contract import MAX_MESSAGE_BYTES
-from shared_proto.keys import alive_key, check_id, clock_key, grant_key, imu_key, match_key, ride_wildcard
+from shared_proto.keys import (
+    check_id,
+    clock_key,
+    grant_key,
+    imu_key,
+    match_key,
+    ride_wildcard,
+    vehicle_alive_key,
+    vehicle_tag,
+)
 
 from vehicle_sdk.imu_window import WINDOW_SAMPLES
 from vehicle_sdk.receiver.batches import OpenedBatch
 from vehicle_sdk.receiver.clock_offset import ClockOffset
-from vehicle_sdk.receiver.core import CoreLimits, DeletionReason, ReceivedImuWindow, ReceiverCore, parse_key
+from vehicle_sdk.receiver.core import (
+    ClockProbeSent,
+    CoreLimits,
+    DeletionReason,
+    ReceivedImuWindow,
+    ReceiverCore,
+    parse_key,
+)
 from vehicle_sdk.receiver.debug_recording import DebugRecorder
 from vehicle_sdk.receiver.rejections import LOGGER, RejectionLog, RejectReason, Rejected
-from vehicle_sdk.receiver.results import sign_match_result
+from vehicle_sdk.receiver.tombstones import TombstoneStore
 from vehicle_sdk.vehicle_keys import VehicleKeys
 
 PresenceCallback = Callable[[str, str, bool], None]
+BookingKeyInput = str | booking_pb2.BookingPublicKey
+
+
+def parse_booking_keys(keys: tuple[BookingKeyInput, ...]) -> tuple[booking_pb2.BookingPublicKey, ...]:
+    """Booking public keys from their ``rdzv-booking-v1:`` text or messages; ``ValueError`` if none or bad."""
+    if not keys:
+        raise ValueError("give at least one booking key (rdzv-booking-v1:...): without one no rider can be trusted")
+    try:
+        return tuple(key if isinstance(key, booking_pb2.BookingPublicKey) else booking_key_from_text(key) for key in keys)
+    except TicketError as error:
+        raise ValueError(f"booking key: {error}") from error
 
 
 @dataclass(frozen=True)
@@ -41,16 +73,22 @@ class VehicleReceiverOptions:
     """How a :class:`VehicleReceiver` connects and what it enforces.
 
     ``keys`` (or ``key_file``, written by ``python -m vehicle_sdk keygen``) is the vehicle's identity.
-    ``rides`` are followed from the start; more can be followed later. ``mode`` is Zenoh's (peer,
-    client, router); None keeps the config file's, or peer without a file. ``connect_endpoints`` /
-    ``listen_endpoints`` are Zenoh locators (``tcp/127.0.0.1:7447``, ``tls/...``); ``zenoh_config_file``
-    is a full Zenoh JSON5 config (TLS, credentials) to start from. ``lease_ms`` bounds how long a
-    vanished phone goes unnoticed. ``debug_recording_dir`` switches on the only disk writes there are.
+    ``booking_keys`` are the booking services whose ride tickets it trusts (at least one). ``rides``
+    are followed from the start; more can be followed later. ``tombstones_file`` keeps the grants it
+    deleted across restarts (revoked, expired, rendezvous complete), so none of them is accepted again
+    (None: in memory only). ``mode`` is Zenoh's (peer, client, router); None keeps the config file's,
+    or peer without a file. ``connect_endpoints`` / ``listen_endpoints`` are Zenoh locators
+    (``tcp/127.0.0.1:7447``, ``tls/...``); ``zenoh_config_file`` is a full Zenoh JSON5 config (TLS,
+    credentials) to start from. ``lease_ms`` bounds how long a vanished phone goes unnoticed.
+    ``max_presence_per_ride`` bounds the phone liveliness tokens tracked per ride (more are counted
+    as ``too_many_peers``). ``debug_recording_dir`` switches on the only IMU disk writes there are.
     """
 
     keys: VehicleKeys | None = None
     key_file: Path | None = None
+    booking_keys: tuple[BookingKeyInput, ...] = ()
     rides: tuple[str, ...] = ()
+    tombstones_file: Path | None = None
     mode: str | None = None
     connect_endpoints: tuple[str, ...] = ()
     listen_endpoints: tuple[str, ...] = ()
@@ -61,6 +99,7 @@ class VehicleReceiverOptions:
     clock_probe_interval_s: float = 1.0
     query_timeout_s: float = 2.0
     housekeeping_interval_s: float = 0.2
+    max_presence_per_ride: int = 64
     debug_recording_dir: Path | None = None
     log_lines_per_second: float = 20.0
     on_batch: Callable[[str, bytes, OpenedBatch], None] | None = None
@@ -71,6 +110,7 @@ class VehicleReceiverOptions:
     def __post_init__(self) -> None:
         if (self.keys is None) == (self.key_file is None):
             raise ValueError("give exactly one of keys and key_file")
+        parse_booking_keys(self.booking_keys)
         for ride_id in self.rides:
             check_id(ride_id, "ride id")
 
@@ -104,11 +144,15 @@ def _is_grant_hex(text: str) -> bool:
 class _RideHandles:
     subscribers: list
     token: object
-    match_publisher: object
+    # This vehicle's own token chunk on the ride (it looks like a grant id: 32 hex characters).
+    own_tag: str
     # Grant hex of each phone whose liveliness token is up -> True; gone -> UTC ns it left.
     presence: dict[str, bool | int] = field(default_factory=dict)
     # Grant hex -> the subscriber to that grant's batches (held grants only).
     batch_subscribers: dict[str, object] = field(default_factory=dict)
+    # The ride's grant query: in flight, and asked for again while in flight.
+    grant_query_in_flight: bool = False
+    grant_query_again: bool = False
 
 
 class VehicleReceiver:
@@ -118,18 +162,22 @@ class VehicleReceiver:
         self.options = options
         self.keys = options.keys or VehicleKeys.load(options.key_file)
         self._recorder = DebugRecorder(options.debug_recording_dir) if options.debug_recording_dir else None
+        self._tombstones = TombstoneStore.open(options.tombstones_file) if options.tombstones_file else None
         self.core = ReceiverCore(
             self.keys,
+            parse_booking_keys(options.booking_keys),
             options.limits,
             RejectionLog(LOGGER, options.log_lines_per_second),
             on_deleted=self._deleted,
             on_batch=self._batch,
+            tombstones=self._tombstones,
         )
         self._rides: dict[str, _RideHandles] = {}
         self._lock = threading.RLock()
-        self._tasks: queue.SimpleQueue = queue.SimpleQueue()
         self._stop = threading.Event()
         self._probe_ids = itertools.count(1)
+        # Queries in flight by what they are for: ("history" | "clock", ride_id, grant_hex).
+        self._in_flight: set[tuple[str, str, str]] = set()
         self._session = zenoh.open(options.zenoh_config())
         self._worker = threading.Thread(target=self._work, name="vehicle-receiver", daemon=True)
         self._worker.start()
@@ -148,12 +196,13 @@ class VehicleReceiver:
         if self._stop.is_set():
             return
         self._stop.set()
-        self._tasks.put(None)
         self._worker.join(timeout=5)
         with self._lock:
             for ride_id in list(self._rides):
                 self._undeclare(ride_id)
         self._session.close()
+        if self._tombstones is not None:
+            self._tombstones.close()
 
     # -- rides --------------------------------------------------------------------------------
     def follow(self, ride_id: str) -> None:
@@ -164,23 +213,18 @@ class VehicleReceiver:
                 return
             self.core.follow(ride_id)
             session = self._session
-            subscribers = [
-                session.declare_subscriber(ride_wildcard(ride_id, "grant"), self._on_grant_sample),
-            ]
             handles = _RideHandles(
-                subscribers=subscribers,
-                token=session.liveliness().declare_token(alive_key(ride_id, self.keys.vehicle_id)),
-                match_publisher=session.declare_publisher(
-                    match_key(ride_id, self.keys.vehicle_id), congestion_control=zenoh.CongestionControl.BLOCK
-                ),
+                subscribers=[session.declare_subscriber(ride_wildcard(ride_id, "grant"), self._on_grant_sample)],
+                token=session.liveliness().declare_token(vehicle_alive_key(ride_id, self.keys.vehicle_id)),
+                own_tag=vehicle_tag(ride_id, self.keys.vehicle_id),
             )
             self._rides[ride_id] = handles
-            subscribers.append(
+            handles.subscribers.append(
                 session.liveliness().declare_subscriber(
                     ride_wildcard(ride_id, "alive"), self._on_alive_sample, history=True
                 )
             )
-        self._tasks.put(("grants", ride_id, None))
+        self._query_grants(ride_id)
 
     def unfollow(self, ride_id: str) -> None:
         """Stop receiving for ``ride_id`` and delete everything held for it."""
@@ -191,10 +235,18 @@ class VehicleReceiver:
 
     def _undeclare(self, ride_id: str) -> None:
         handles = self._rides.pop(ride_id)
-        for entity in (*handles.subscribers, *handles.batch_subscribers.values(), handles.token, handles.match_publisher):
+        for entity in (*handles.subscribers, *handles.batch_subscribers.values(), handles.token):
             entity.undeclare()
 
-    # -- Zenoh callbacks (Zenoh's threads: no blocking, no gets) ---------------------------------
+    # -- Zenoh callbacks (Zenoh's threads: no blocking) ------------------------------------------
+    def _ride_of(self, key: str, kind: str) -> tuple[str, str] | None:
+        """(ride id, item) of a key of ``kind`` on a followed ride, else None."""
+        parsed = parse_key(key)
+        if parsed is None or parsed.kind != kind:
+            return None
+        ride_id = self.core.ride_for_tag(parsed.ride_tag)
+        return None if ride_id is None else (ride_id, parsed.item)
+
     def _on_grant_sample(self, sample: zenoh.Sample) -> None:
         self._consent(str(sample.key_expr), sample.payload)
 
@@ -207,134 +259,195 @@ class VehicleReceiver:
         return payload.to_bytes()
 
     def _consent(self, key: str, payload: zenoh.ZBytes) -> None:
-        parsed = parse_key(key)
-        if parsed is None or parsed.kind != "grant":
+        found = self._ride_of(key, "grant")
+        if found is None:
             return
-        data = self._payload(payload, parsed.ride_id, "grant")
+        ride_id, grant_hex = found
+        data = self._payload(payload, ride_id, "grant")
         if data is None:
             return
-        outcome = self.core.handle_consent(parsed.ride_id, parsed.item, data, self.options.now_utc_ns())
+        outcome = self.core.handle_consent(ride_id, grant_hex, data, self.options.now_utc_ns())
         if outcome == "granted":
-            LOGGER.info('{"event": "granted", "ride_id": "%s", "grant": "%s"}', parsed.ride_id, parsed.item)
-            self._tasks.put(("history", parsed.ride_id, parsed.item))
+            LOGGER.info('{"event": "granted", "ride_id": "%s", "grant": "%s"}', ride_id, grant_hex)
+            self._start_history(ride_id, grant_hex)
         elif outcome == "revoked":
-            LOGGER.info('{"event": "revoked", "ride_id": "%s", "grant": "%s"}', parsed.ride_id, parsed.item)
+            LOGGER.info('{"event": "revoked", "ride_id": "%s", "grant": "%s"}', ride_id, grant_hex)
 
     def _on_imu_sample(self, sample: zenoh.Sample) -> None:
         self._imu(str(sample.key_expr), sample.payload, from_history=False)
 
     def _imu(self, key: str, payload: zenoh.ZBytes, from_history: bool) -> None:
-        parsed = parse_key(key)
-        if parsed is None or parsed.kind != "imu":
+        found = self._ride_of(key, "imu")
+        if found is None:
             return
-        data = self._payload(payload, parsed.ride_id, "imu")
+        ride_id, grant_hex = found
+        data = self._payload(payload, ride_id, "imu")
         if data is not None:
-            self.core.handle_batch(parsed.ride_id, parsed.item, data, self.options.now_utc_ns(), from_history=from_history)
+            self.core.handle_batch(ride_id, grant_hex, data, self.options.now_utc_ns(), from_history=from_history)
 
     def _on_alive_sample(self, sample: zenoh.Sample) -> None:
-        parsed = parse_key(str(sample.key_expr))
-        if parsed is None or not _is_grant_hex(parsed.item):
-            return  # vehicles' tokens (this one's included) name no grant
+        found = self._ride_of(str(sample.key_expr), "alive")
+        if found is None or not _is_grant_hex(found[1]):
+            return
+        ride_id, grant_hex = found
+        held = self._holds(ride_id, grant_hex)
         present = sample.kind == zenoh.SampleKind.PUT
         with self._lock:
-            handles = self._rides.get(parsed.ride_id)
-            if handles is None:
+            handles = self._rides.get(ride_id)
+            if handles is None or grant_hex == handles.own_tag:
                 return
-            handles.presence[parsed.item] = True if present else self.options.now_utc_ns()
+            if grant_hex not in handles.presence and len(handles.presence) >= self.options.max_presence_per_ride:
+                self._forget_gone_phones(handles)
+                if len(handles.presence) >= self.options.max_presence_per_ride and not held:
+                    self.core.rejections.record(
+                        Rejected(RejectReason.TOO_MANY_PEERS, f"{len(handles.presence)} phones tracked"),
+                        ride_id=ride_id, kind="alive", item=grant_hex,
+                    )
+                    return
+            handles.presence[grant_hex] = True if present else self.options.now_utc_ns()
         LOGGER.info(
             '{"event": "%s", "ride_id": "%s", "grant": "%s"}',
             "phone_present" if present else "phone_gone",
-            parsed.ride_id,
-            parsed.item,
+            ride_id,
+            grant_hex,
         )
         if not present:
-            self.core.reset_clock(parsed.ride_id)
-        if present:
-            # A phone that (re)appears may carry a grant this vehicle has not seen, and history
-            # published while the link was down.
-            self._tasks.put(("grant", parsed.ride_id, parsed.item))
-        _call_app(self.options.on_presence, parsed.ride_id, parsed.item, present)
+            self.core.reset_clock(ride_id, bytes.fromhex(grant_hex))
+        elif held:
+            # A phone that comes back may have published history while the link was down.
+            self._start_history(ride_id, grant_hex)
+        elif not self.core.is_known(ride_id, grant_hex):
+            self._query_grants(ride_id)
+        _call_app(self.options.on_presence, ride_id, grant_hex, present)
 
-    # -- worker: queries, clock probes, retention ---------------------------------------------
+    def _forget_gone_phones(self, handles: _RideHandles) -> None:
+        """Drop presence entries of phones that left (the table stays within its bound)."""
+        for grant_hex, state in list(handles.presence.items()):
+            if state is not True:
+                del handles.presence[grant_hex]
+
+    # -- queries (asynchronous: replies on Zenoh's threads, ended by Zenoh's timeout) -------------
+    def _get(self, key: str, on_reply: Callable[[zenoh.Reply], None], on_done: Callable[[], None],
+             payload: bytes | None = None, timeout_s: float | None = None) -> bool:
+        """Send a get whose replies go to ``on_reply``; ``on_done`` runs when it ends. False if it could not start."""
+        # No consolidation: the history queryable answers one reply per batch on the same key, and
+        # Zenoh's default would keep only the last of them.
+        try:
+            self._session.get(
+                key,
+                zenoh.handlers.Callback(on_reply, on_done),
+                payload=payload,
+                timeout=self.options.query_timeout_s if timeout_s is None else timeout_s,
+                consolidation=zenoh.ConsolidationMode.NONE,
+            )
+        except zenoh.ZError as error:
+            if not self._stop.is_set():
+                LOGGER.warning('{"event": "zenoh_error", "detail": "%s"}', error)
+            on_done()
+            return False
+        return True
+
+    def _query_grants(self, ride_id: str) -> None:
+        """Ask the ride's grant queryables once; a request while one is in flight runs once after it."""
+        with self._lock:
+            handles = self._rides.get(ride_id)
+            if handles is None or self._stop.is_set():
+                return
+            if handles.grant_query_in_flight:
+                handles.grant_query_again = True
+                return
+            handles.grant_query_in_flight = True
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                self._consent(str(reply.ok.key_expr), reply.ok.payload)
+
+        def on_done() -> None:
+            with self._lock:
+                again = handles.grant_query_again
+                handles.grant_query_in_flight = handles.grant_query_again = False
+            if again:
+                self._query_grants(ride_id)
+
+        self._get(ride_wildcard(ride_id, "grant"), on_reply, on_done)
+
+    def _claim(self, kind: str, ride_id: str, grant_hex: str) -> Callable[[], None] | None:
+        """Mark a per-grant query in flight; its release, or None if one is in flight already."""
+        slot = (kind, ride_id, grant_hex)
+        with self._lock:
+            if slot in self._in_flight:
+                return None
+            self._in_flight.add(slot)
+
+        def release() -> None:
+            with self._lock:
+                self._in_flight.discard(slot)
+
+        return release
+
+    def _start_history(self, ride_id: str, grant_hex: str) -> None:
+        """Subscribe to a held grant's batches, then ask its phone for the history a late start missed."""
+        self._subscribe_batches(ride_id, grant_hex)
+        release = self._claim("history", ride_id, grant_hex)
+        if release is None:
+            return
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                self._imu(str(reply.ok.key_expr), reply.ok.payload, from_history=True)
+
+        self._get(imu_key(ride_id, bytes.fromhex(grant_hex)), on_reply, release)
+
+    def _subscribe_batches(self, ride_id: str, grant_hex: str) -> None:
+        if not self._holds(ride_id, grant_hex):
+            return
+        with self._lock:
+            handles = self._rides.get(ride_id)
+            if handles is not None and grant_hex not in handles.batch_subscribers:
+                handles.batch_subscribers[grant_hex] = self._session.declare_subscriber(
+                    imu_key(ride_id, bytes.fromhex(grant_hex)), self._on_imu_sample
+                )
+
+    def _probe_clock(self, ride_id: str, grant_id: bytes) -> None:
+        grant_hex = grant_id.hex()
+        release = self._claim("clock", ride_id, grant_hex)
+        if release is None:
+            return
+        made = self.core.clock_probe(ride_id, grant_hex, next(self._probe_ids), self.options.now_utc_ns())
+        if made is None:
+            release()
+            return
+        payload, sent = made
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            # The phone's answer frees the slot at once: a silent peer on the key must not slow the probes.
+            if reply.ok is not None and self._clock_reply(reply.ok.payload, sent):
+                release()
+
+        self._get(clock_key(ride_id, grant_id), on_reply, release, payload=payload, timeout_s=1.0)
+
+    def _clock_reply(self, payload: zenoh.ZBytes, sent: ClockProbeSent) -> bool:
+        """Hand one reply to the core; True if it was the phone's valid answer."""
+        received_utc_ns = self.options.now_utc_ns()
+        data = self._payload(payload, sent.ride_id, "clock")
+        return data is not None and self.core.handle_clock_reply(data, sent, received_utc_ns)
+
+    # -- worker: clock probes, retention --------------------------------------------------------
     def _work(self) -> None:
         next_probe_s = time.monotonic()
-        while not self._stop.is_set():
-            timeout_s = max(0.0, min(self.options.housekeeping_interval_s, next_probe_s - time.monotonic()))
+        while not self._stop.wait(max(0.0, min(self.options.housekeeping_interval_s, next_probe_s - time.monotonic()))):
             try:
-                task = self._tasks.get(timeout=timeout_s)
-            except queue.Empty:
-                task = ()
-            try:
-                if task:
-                    self._run_task(*task)
                 if time.monotonic() >= next_probe_s:
                     next_probe_s = time.monotonic() + self.options.clock_probe_interval_s
                     for ride_id in self.rides():
-                        if self.core.grants(ride_id):
-                            self._probe_clock(ride_id)
+                        for grant in self.core.grants(ride_id):
+                            self._probe_clock(ride_id, grant.grant_id)
                 self.core.enforce_retention(self.options.now_utc_ns())
             except zenoh.ZError as error:
                 if not self._stop.is_set():
                     LOGGER.warning('{"event": "zenoh_error", "detail": "%s"}', error)
             except Exception:  # noqa: BLE001 - the worker outlives any bug; retention must keep running
                 LOGGER.exception('{"event": "worker_error"}')
-
-    def _run_task(self, kind: str, ride_id: str, grant_hex: str | None) -> None:
-        if ride_id not in self.rides():
-            return
-        if grant_hex is not None and not _is_grant_hex(grant_hex):
-            return  # a liveliness token that names no grant: nothing to fetch
-        if kind == "grants":
-            self._query(ride_wildcard(ride_id, "grant"), self._consent)
-        elif kind == "grant":
-            if any(g.grant_id.hex() == grant_hex for g in self.core.grants(ride_id)):
-                self._tasks.put(("history", ride_id, grant_hex))
-            elif not self.core.is_known(ride_id, grant_hex):
-                self._query(grant_key(ride_id, bytes.fromhex(grant_hex)), self._consent)
-        elif kind == "unsubscribe":
-            with self._lock:
-                subscriber = self._rides[ride_id].batch_subscribers.pop(grant_hex, None)
-            if subscriber is not None:
-                subscriber.undeclare()
-        elif kind == "history":
-            # Subscribe first, then ask for the history: nothing published in between is missed.
-            self._subscribe_batches(ride_id, grant_hex)
-            self._query(
-                imu_key(ride_id, bytes.fromhex(grant_hex)),
-                lambda key, payload: self._imu(key, payload, from_history=True),
-            )
-
-    def _subscribe_batches(self, ride_id: str, grant_hex: str) -> None:
-        if not any(grant.grant_id.hex() == grant_hex for grant in self.core.grants(ride_id)):
-            return
-        with self._lock:
-            handles = self._rides[ride_id]
-            if grant_hex not in handles.batch_subscribers:
-                handles.batch_subscribers[grant_hex] = self._session.declare_subscriber(
-                    imu_key(ride_id, bytes.fromhex(grant_hex)), self._on_imu_sample
-                )
-
-    def _query(self, key: str, handle: Callable[[str, zenoh.ZBytes], None], payload: bytes | None = None) -> None:
-        # No consolidation: the history queryable answers one reply per batch on the same key, and
-        # Zenoh's default would keep only the last of them.
-        replies = self._session.get(
-            key, payload=payload, timeout=self.options.query_timeout_s, consolidation=zenoh.ConsolidationMode.NONE
-        )
-        for reply in replies:
-            if reply.ok is not None:
-                handle(str(reply.ok.key_expr), reply.ok.payload)
-
-    def _probe_clock(self, ride_id: str) -> None:
-        probe = clock_pb2.ClockProbe(probe_id=next(self._probe_ids), vehicle_send_utc_ns=self.options.now_utc_ns())
-        replies = self._session.get(
-            clock_key(ride_id, self.keys.vehicle_id), payload=probe.SerializeToString(), timeout=1.0
-        )
-        for reply in replies:
-            if reply.ok is not None:
-                received_utc_ns = self.options.now_utc_ns()
-                data = self._payload(reply.ok.payload, ride_id, "clock")
-                if data is not None:
-                    self.core.handle_clock_reply(ride_id, data, probe, received_utc_ns)
 
     # -- core hooks ---------------------------------------------------------------------------
     def _batch(self, ride_id: str, grant_id: bytes, batch: OpenedBatch) -> None:
@@ -346,10 +459,17 @@ class VehicleReceiver:
         LOGGER.info('{"event": "deleted", "ride_id": "%s", "grant": "%s", "reason": "%s"}', ride_id, grant_id.hex(), reason.value)
         if self._recorder is not None:
             self._recorder.delete(ride_id, grant_id)
-        self._tasks.put(("unsubscribe", ride_id, grant_id.hex()))
+        with self._lock:
+            handles = self._rides.get(ride_id)
+            subscriber = handles.batch_subscribers.pop(grant_id.hex(), None) if handles is not None else None
+        if subscriber is not None:
+            subscriber.undeclare()
         _call_app(self.options.on_deleted, ride_id, grant_id, reason)
 
     # -- what the matcher and the app use -----------------------------------------------------
+    def _holds(self, ride_id: str, grant_hex: str) -> bool:
+        return any(grant.grant_id.hex() == grant_hex for grant in self.core.grants(ride_id))
+
     def rides(self) -> list[str]:
         """The rides followed."""
         with self._lock:
@@ -365,9 +485,14 @@ class VehicleReceiver:
             handles = self._rides.get(ride_id)
             return handles is not None and handles.presence.get(grant_id.hex()) is True
 
-    def clock_offset(self, ride_id: str) -> ClockOffset | None:
-        """The phone-minus-vehicle clock offset of a ride, with its uncertainty; None before the first probe."""
-        return self.core.clock_offset(ride_id)
+    def pending_queries(self) -> int:
+        """Gets in flight now (grant queries, history, clock probes): bounded by the rides and grants held."""
+        with self._lock:
+            return len(self._in_flight) + sum(h.grant_query_in_flight for h in self._rides.values())
+
+    def clock_offset(self, ride_id: str, grant_id: bytes) -> ClockOffset | None:
+        """The phone-minus-vehicle clock offset of a grant's phone, with its uncertainty; None before the first probe."""
+        return self.core.clock_offset(ride_id, grant_id)
 
     def imu_window(
         self, ride_id: str, grant_id: bytes, t0_utc_ns: int, t1_utc_ns: int, n_samples: int = WINDOW_SAMPLES
@@ -388,16 +513,21 @@ class VehicleReceiver:
         track_id: int = 0,
         box: common_pb2.Box | None = None,
         confidence: float = 0.0,
-        window_start_utc_ns: int = 0,
-        window_end_utc_ns: int = 0,
+        window_start_utc_ns: int | None = None,
+        window_end_utc_ns: int | None = None,
         final: bool = False,
     ) -> match_pb2.MatchResult:
-        """Sign and publish a MatchResult on ``match/{vehicle_id}``; returns the result as sent.
+        """Sign, seal and put a MatchResult on ``match/{grant_id}``; returns the result as sent.
 
-        ``decision`` is a ``rendezvous.v1.Decision``. ``final=True`` marks the rendezvous decided: the
+        ``decision`` is a ``rendezvous.v1.Decision``; the window (vehicle clock, UTC ns) defaults to now, as
+        the phone refuses a result whose window lies outside its grant. ``final=True`` marks the rendezvous decided: the
         grant's IMU is deleted ``limits.retain_after_final_match_ns`` later. Raises KeyError when the
         grant is not held (revoked, expired or never granted): no result about it may go out.
         """
+        with self._lock:
+            if ride_id not in self._rides:
+                raise KeyError(f"ride {ride_id} is not followed")
+        now_utc_ns = self.options.now_utc_ns()
         result = match_pb2.MatchResult(
             ride_id=ride_id,
             grant_id=grant_id,
@@ -405,15 +535,9 @@ class VehicleReceiver:
             track_id=track_id,
             box=box,
             confidence=confidence,
-            window_start_utc_ns=window_start_utc_ns,
-            window_end_utc_ns=window_end_utc_ns,
+            window_start_utc_ns=now_utc_ns if window_start_utc_ns is None else window_start_utc_ns,
+            window_end_utc_ns=now_utc_ns if window_end_utc_ns is None else window_end_utc_ns,
         )
-        completed = self.core.next_result(result, self.options.now_utc_ns(), final)
-        with self._lock:
-            handles = self._rides.get(ride_id)
-            if handles is None:
-                raise KeyError(f"ride {ride_id} is not followed")
-            handles.match_publisher.put(sign_match_result(completed, self.keys))
+        completed, payload = self.core.next_result(result, now_utc_ns, final)
+        self._session.put(match_key(ride_id, grant_id), payload, congestion_control=zenoh.CongestionControl.BLOCK)
         return completed
-
-
