@@ -381,3 +381,14 @@ def test_what_the_vehicle_sdk_sends_passes_the_phones_checks_across_a_vehicle_re
 @pytest.fixture(scope="module")
 def vehicle_keys() -> VehicleKeys:
     return VehicleKeys.generate("vehicle-7")
+
+
+def test_a_grant_never_outlives_the_ticket_and_an_expired_ticket_makes_none(vehicle):
+    key = DeviceKey.generate()
+    now = time.time_ns()
+    ticket = BOOKING.issue(RIDE, key.public_bytes, vehicle.public.vehicle_id, validity_minutes=2, now_utc_ns=now)
+    grant = create_grant(key, RIDE, vehicle.text, ticket, validity_minutes=10, now_utc_ns=now)
+    assert grant.not_after_utc_ns == now + 2 * 60 * 10**9
+    assert consent_pb2.ConsentGrant.FromString(grant.signed_grant.grant).not_after_utc_ns == grant.not_after_utc_ns
+    with pytest.raises(ConsentError, match="expired"):
+        create_grant(key, RIDE, vehicle.text, ticket, now_utc_ns=now + 3 * 60 * 10**9)

@@ -101,12 +101,16 @@ def _probe(sender: PhoneSender, probe_id: int, challenge: bytes, key: bytes | No
     return seal_bytes(contract.SEAL_CLOCK_PROBE, key or grant.batch_key, grant.ride_id, grant.grant_id, probe)
 
 
-def test_grant_is_put_and_served_sealed_then_replaced_by_the_sealed_revocation(link, vehicle):
+def test_grant_is_put_and_served_sealed_then_served_with_the_sealed_revocation(link, vehicle):
+    """After revoke() the queryable serves the grant and its revocation, so a vehicle that was away learns
+    of both and refuses the grant; the phone answers no clock probe any more."""
     sender, session, _ = link
     [reply] = _replies(session, sender.grant_key)
     assert opened_grant(vehicle, reply, RIDE, sender.grant.grant_id) == sender.grant.signed_grant
     sender.revoke()
-    [reply] = _replies(session, sender.grant_key)
+    [served_grant, reply] = _replies(session, sender.grant_key)
+    assert opened_grant(vehicle, served_grant, RIDE, sender.grant.grant_id) == sender.grant.signed_grant
+    assert _replies(session, sender.clock_key, _probe(sender, 1, bytes(16))) == []
     message = consent_pb2.ConsentMessage.FromString(reply)
     assert message.WhichOneof("body") == "sealed_revocation"
     grant = sender.grant

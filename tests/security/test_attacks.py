@@ -253,7 +253,7 @@ def test_revoked_grant_replayed_after_a_vehicle_restart_stays_refused(world, pro
     vehicle.kill(signal.SIGKILL)
     vehicle.wait_exit(10)
     restarted = procs.vehicle(tombstones)
-    procs.attacker("replay", *replay_args)
+    second = procs.attacker("replay", *replay_args)
     refused = restarted.wait_status(lambda s: s["rejected"].get("revoked", 0) >= 1, timeout_s=20, since=0)
     restarted.wait_status(lambda s: s["_t"] >= refused["_t"] + 2.0, timeout_s=10)  # and it stays so
     for status in restarted.statuses():
@@ -261,8 +261,10 @@ def test_revoked_grant_replayed_after_a_vehicle_restart_stays_refused(world, pro
     assert set(restarted.statuses()[-1]["rejected"]) == {"revoked"}, restarted.statuses()[-1]["rejected"]
     restarted.kill(signal.SIGKILL)
     restarted.wait_exit(10)
+    second.stop()
 
-    # Control: the same replayed grant, to a vehicle that never saw the revocation, is taken.
+    # Control: the same replayed grant, alone (a vehicle that sees the revocation too refuses the grant
+    # even without the file), to a vehicle that never saw the revocation, is taken.
     forgetful = procs.vehicle(world.root / "fresh.tombstones")
     procs.attacker("replay", f"--source={capture_path}", "--kinds=grant", "--consent=sealed_grant", "--serve")
     forgetful.wait_status(lambda s: grant in Vehicle.granted(s), timeout_s=20, since=0)

@@ -177,7 +177,9 @@ def parse_ticket(ticket: str | booking_pb2.SignedRideTicket) -> booking_pb2.Sign
         raise ConsentError(f"ride ticket: {error}") from error
 
 
-def check_ticket(ticket: booking_pb2.SignedRideTicket, rider_key: bytes, ride_id: str, vehicle_id: str) -> None:
+def check_ticket(
+    ticket: booking_pb2.SignedRideTicket, rider_key: bytes, ride_id: str, vehicle_id: str
+) -> booking_pb2.RideTicket:
     """The phone's own sanity check: the ticket names this ride key, ride and vehicle (the vehicle verifies
     its signature); :class:`ConsentError` otherwise."""
     try:
@@ -188,6 +190,7 @@ def check_ticket(ticket: booking_pb2.SignedRideTicket, rider_key: bytes, ride_id
         raise ConsentError("the ride ticket is for another ride key: sign the grant with the key the booking vouched for")
     if body.ride_id != ride_id or body.vehicle_id != vehicle_id:
         raise ConsentError("the ride ticket is for another ride or vehicle")
+    return body
 
 
 @dataclass(frozen=True)
@@ -253,7 +256,7 @@ def create_grant(
         raise ConsentError(str(error)) from error
     vehicle = parse_vehicle_key(vehicle_key)
     signed_ticket = parse_ticket(ticket)
-    check_ticket(signed_ticket, device_key.public_bytes, ride_id, vehicle.vehicle_id)
+    ticket_body = check_ticket(signed_ticket, device_key.public_bytes, ride_id, vehicle.vehicle_id)
     shared = parse_fields(fields)
     minutes = float(validity_minutes)
     validity_ns = int(round(minutes * 60e9)) if math.isfinite(minutes) else 0
@@ -262,6 +265,10 @@ def create_grant(
             f"validity of {validity_minutes} minutes outside (0, {contract.MAX_GRANT_VALIDITY_NS / 60e9:g}] minutes"
         )
     now = _now_utc_ns() if now_utc_ns is None else int(now_utc_ns)
+    # A grant never outlives the booking's ticket: the vehicle would refuse it.
+    not_after = min(now + validity_ns, ticket_body.not_after_utc_ns)
+    if not_after <= now:
+        raise ConsentError("the ride ticket has expired: ask the booking for a new one")
     grant_id = os.urandom(contract.GRANT_ID_BYTES)
     batch_key = ChaCha20Poly1305.generate_key()
     message = consent_pb2.ConsentGrant(
@@ -271,14 +278,14 @@ def create_grant(
         vehicle=vehicle,
         fields=sorted(shared),
         not_before_utc_ns=now,
-        not_after_utc_ns=now + validity_ns,
+        not_after_utc_ns=not_after,
         purpose=consent_pb2.PURPOSE_RENDEZVOUS,
         issued_utc_ns=now,
         batch_key=batch_key,
         ticket=signed_ticket,
     ).SerializeToString(deterministic=True)
     signed = consent_pb2.SignedGrant(grant=message, signature=device_key.sign(contract.GRANT_CONTEXT, message))
-    return Grant(ride_id, grant_id, vehicle, shared, now, now + validity_ns, signed, batch_key)
+    return Grant(ride_id, grant_id, vehicle, shared, now, not_after, signed, batch_key)
 
 
 def create_revocation(device_key: DeviceKey, grant: Grant, *, now_utc_ns: int | None = None) -> bytes:

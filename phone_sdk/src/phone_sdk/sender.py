@@ -93,7 +93,7 @@ class PhoneSenderOptions:
         multicast_scouting: off by default (explicit endpoints).
         lease_ms: Zenoh link lease: a vanished peer is noticed within about this long.
         history_s: how much of the sealed stream the history queryable serves.
-        batch_samples: samples per ImuBatch (10 = 100 ms, docs/protocol.md).
+        batch_samples: samples per ImuBatch (20 = 200 ms, docs/protocol.md).
         on_match: called with each MatchResult that the granted vehicle signed for this grant.
         on_motion: called when the last 5 s change between enough and too little motion.
         now_utc_ns: the phone's UTC clock (its wall clock).
@@ -182,6 +182,7 @@ class PhoneSender:
         self._results = MatchResultGate(self.grant)
         self._history: deque[tuple[int, int, bytes]] = deque()  # (sequence, first sample utc, sealed bytes)
         self._consent_message = self.grant.consent_message()
+        self._revocation: bytes | None = None
         self._lock = threading.RLock()
         self._closed = False
         self._revoked = False
@@ -354,13 +355,14 @@ class PhoneSender:
         return float(completion_utc_ns - offset_ns)
 
     def revoke(self) -> None:
-        """Withdraw the grant: publish the revocation, serve it instead of the grant, send no more."""
+        """Withdraw the grant: publish the revocation, serve it beside the grant (so that a vehicle which
+        was away learns of both and refuses the grant), answer no more clock probes, send no more."""
         with self._lock:
             self._check_open()
             self._revoked = True
-            self._consent_message = create_revocation(self.device_key, self.grant, now_utc_ns=self.options.now_utc_ns())
+            self._revocation = create_revocation(self.device_key, self.grant, now_utc_ns=self.options.now_utc_ns())
             self._history.clear()
-            self._grant_publisher.put(self._consent_message)
+            self._grant_publisher.put(self._revocation)
 
     # -- internals ----------------------------------------------------------------------------
     def _check_open(self) -> None:
@@ -409,6 +411,8 @@ class PhoneSender:
     def _on_grant_query(self, query: zenoh.Query) -> None:
         try:
             query.reply(self.grant_key, self._consent_message)
+            if self._revocation is not None:
+                query.reply(self.grant_key, self._revocation)
         except zenoh.ZError as error:
             LOGGER.debug("grant reply failed: %s", error)
 
@@ -428,6 +432,8 @@ class PhoneSender:
 
     def _on_clock_query(self, query: zenoh.Query) -> None:
         receive_utc_ns = self.options.now_utc_ns()
+        if self._revoked:
+            return
         payload = query.payload
         if payload is None or len(payload) > MAX_MESSAGE_BYTES:
             self.stats.rejections["clock_probe_malformed"] += 1

@@ -205,6 +205,15 @@ def test_a_ticket_is_accepted_from_any_configured_booking_key_and_only_from_thos
     assert _rejected(lambda: _verify(wire, vehicle, test_grant, booking_keys=())).reason == RejectReason.UNBOOKED
 
 
+def test_a_grant_that_outlives_its_ticket_is_unbooked(wire, vehicle):
+    rider = Ed25519PrivateKey.generate()
+    rider_public = rider.public_key().public_bytes(Encoding.Raw, PublicFormat.Raw)
+    short = wire.BOOKING.issue("ride-A", rider_public, vehicle.vehicle_id, validity_minutes=2, now_utc_ns=NOW_UTC_NS)
+    grant = wire.make_grant(vehicle.public_key, rider_key=rider, ticket=short)  # a grant of 10 minutes
+    rejection = _rejected(lambda: _verify(wire, vehicle, grant))
+    assert rejection.reason == RejectReason.UNBOOKED and "outlives" in rejection.detail
+
+
 def test_a_stolen_ticket_does_not_book_another_key(wire, vehicle):
     """A rider's ticket copied into a grant signed by another key (which the ticket does not name)."""
     victim = wire.make_grant(vehicle.public_key)

@@ -314,3 +314,50 @@ def test_deletions_survive_a_restart_through_the_tombstone_store(wire, vehicle, 
 def test_parse_key(key, parts):
     parsed = parse_key(key)
     assert (parsed and (parsed.ride_tag, parsed.kind, parsed.item)) == parts
+
+
+def test_a_revocation_seen_before_its_grant_refuses_the_grant_when_it_comes(wire, vehicle, tmp_path):
+    """A vehicle that was away when the rider revoked learns of both from the phone's queryable, in either
+    order: the grant is refused and remembered as revoked, also across a restart."""
+    now = wire.NOW_UTC_NS + wire.SECOND_NS
+    revoked = wire.make_grant(vehicle.public_key)
+    with TombstoneStore.open(tmp_path / "tombstones") as store:
+        core = ReceiverCore(vehicle, wire.BOOKING_KEYS, tombstones=store)
+        core.follow(RIDE)
+        assert core.handle_consent(RIDE, revoked.hex, revoked.revocation(), now) is None
+        assert core.handle_consent(RIDE, revoked.hex, revoked.consent_message, now) is None
+        assert core.grants() == [] and core.rejections.counts() == {"unknown_grant": 1, "revoked": 1}
+    with TombstoneStore.open(tmp_path / "tombstones") as store:
+        restarted = ReceiverCore(vehicle, wire.BOOKING_KEYS, tombstones=store)
+        restarted.follow(RIDE)
+        assert restarted.handle_consent(RIDE, revoked.hex, revoked.consent_message, now) is None
+        assert restarted.rejections.counts() == {"revoked": 1}
+
+
+def test_junk_revocations_under_a_grant_id_do_not_keep_the_grant_out(wire, vehicle):
+    core = ReceiverCore(vehicle, wire.BOOKING_KEYS, CoreLimits(max_pending_revocations=2))
+    core.follow(RIDE)
+    now = wire.NOW_UTC_NS + wire.SECOND_NS
+    good = wire.make_grant(vehicle.public_key)
+    forged = good.revocation(signer=Ed25519PrivateKey.generate(), seal_key=ChaCha20Poly1305.generate_key())
+    assert core.handle_consent(RIDE, good.hex, forged, now) is None
+    strangers = [wire.make_grant(vehicle.public_key) for _ in range(3)]  # push the pending store past its bound
+    for stranger in strangers:
+        core.handle_consent(RIDE, stranger.hex, stranger.revocation(), now)
+    assert core.handle_consent(RIDE, good.hex, good.consent_message, now) == "granted"
+
+
+def test_one_rider_key_cannot_churn_grants_without_end(wire, vehicle):
+    core = ReceiverCore(vehicle, wire.BOOKING_KEYS, CoreLimits(max_grants_per_rider=3))
+    core.follow(RIDE)
+    now = wire.NOW_UTC_NS + wire.SECOND_NS
+    rider = Ed25519PrivateKey.generate()
+    outcomes = []
+    for _ in range(4):
+        grant = wire.make_grant(vehicle.public_key, rider_key=rider)
+        outcomes.append(core.handle_consent(RIDE, grant.hex, grant.consent_message, now))
+        core.handle_consent(RIDE, grant.hex, grant.revocation(), now)
+    assert outcomes == ["granted", "granted", "granted", None]
+    assert core.rejections.counts().get("too_many_grants") == 1
+    other = wire.make_grant(vehicle.public_key)
+    assert core.handle_consent(RIDE, other.hex, other.consent_message, now) == "granted"

@@ -49,10 +49,10 @@ def test_round_trip_across_a_reopen(path: Path) -> None:
     reopened = TombstoneStore.open(path)  # a new process would see exactly this
     assert reopened.entries() == added
     assert reopened.skipped_lines == 0
-    assert tombstone(2).grant_hex in reopened
-    assert tombstone(4).grant_hex not in reopened
-    assert reopened.get(tombstone(2).grant_hex) == added[1]
-    assert reopened.get(tombstone(4).grant_hex) is None
+    assert tombstone(2).key in reopened
+    assert tombstone(4).key not in reopened
+    assert reopened.get(*tombstone(2).key) == added[1]
+    assert reopened.get(*tombstone(4).key) is None
     reopened.add(tombstone(4))
     reopened.close()
     assert TombstoneStore.open(path).entries() == [*added, tombstone(4)]
@@ -217,7 +217,7 @@ def test_a_full_store_compacts_first_then_evicts_the_earliest_ending(path: Path)
     store.add(tombstone(2, not_after_utc_ns=NOW_UTC_NS + 20 * SECOND_NS))
     store.add(tombstone(3, not_after_utc_ns=NOW_UTC_NS + 10 * SECOND_NS))
     store.add(tombstone(4, not_after_utc_ns=NOW_UTC_NS + 40 * SECOND_NS))  # room made by dropping the expired one
-    assert old.grant_hex not in store
+    assert old.key not in store
     assert store.evicted == 0
     assert len(data_lines(path)) == 3
 
@@ -225,7 +225,7 @@ def test_a_full_store_compacts_first_then_evicts_the_earliest_ending(path: Path)
     assert store.evicted == 1
     assert [entry.grant_hex for entry in store.entries()] == [tombstone(n).grant_hex for n in (2, 4, 5)]
     store.add(tombstone(6, not_after_utc_ns=NOW_UTC_NS + 5 * SECOND_NS))  # ends first of all: itself evicted
-    assert tombstone(6).grant_hex not in store
+    assert tombstone(6).key not in store
     assert store.evicted == 2
     store.add(tombstone(2, "expired", NOW_UTC_NS + 20 * SECOND_NS))  # not a new grant: no eviction
     assert store.evicted == 2
@@ -257,7 +257,7 @@ def test_a_failed_write_leaves_no_partial_line(path: Path, monkeypatch: pytest.M
     with pytest.raises(OSError):
         store.add(tombstone(2))
     assert path.read_bytes() == before
-    assert tombstone(2).grant_hex not in store
+    assert tombstone(2).key not in store
     monkeypatch.undo()
     store.add(tombstone(2))
     store.close()
@@ -376,3 +376,16 @@ def test_every_tombstone_a_killed_process_reported_is_there_on_reopen(path: Path
     assert set(reported) <= held
     assert held == set(range(len(held)))  # at most the one not yet reported besides
     assert store.skipped_lines <= 1
+
+
+def test_the_same_grant_id_on_two_rides_keeps_two_tombstones(tmp_path: Path) -> None:
+    """Grant ids are the phones' choice: a booked rider of another ride who copies an id must not overwrite
+    (and so, after a restart, lift) this ride's tombstone of it."""
+    other_ride = "cd" * 16
+    with TombstoneStore.open(tmp_path / "t") as store:
+        store.add(Tombstone(RIDE_TAG, "ab" * 16, "revoked", 10**18))
+        store.add(Tombstone(other_ride, "ab" * 16, "expired", 10**18))
+    with TombstoneStore.open(tmp_path / "t") as reopened:
+        assert reopened.get(RIDE_TAG, "ab" * 16).reason == "revoked"
+        assert reopened.get(other_ride, "ab" * 16).reason == "expired"
+        assert (RIDE_TAG, "ab" * 16) in reopened and (RIDE_TAG, "cd" * 16) not in reopened

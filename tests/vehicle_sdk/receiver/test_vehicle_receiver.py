@@ -290,7 +290,8 @@ def test_phone_presence_is_bounded_per_ride(wire, net, vehicle, phone_session):
     session, endpoint = phone_session
     phone = HandPhone(session, _grant_now(wire, vehicle))
     with VehicleReceiver(_options(wire, vehicle, endpoint, max_presence_per_ride=3)) as receiver:
-        assert net.wait_until(lambda: receiver.phone_present(RIDE, phone.grant.grant_id), DEADLINE_S)
+        assert net.wait_until(lambda: receiver.phone_present(RIDE, phone.grant.grant_id)
+                              and phone.grant.grant_id in receiver.grants(RIDE), DEADLINE_S)
         strays = [session.liveliness().declare_token(phone_alive_key(RIDE, bytes([i]) * 16)) for i in range(1, 7)]
         assert net.wait_until(lambda: receiver.rejection_counts().get("too_many_peers", 0) >= 4, DEADLINE_S), \
             receiver.rejection_counts()

@@ -131,7 +131,7 @@ def verify_grant(
     if not grant.HasField("ticket"):
         raise Rejected(RejectReason.UNBOOKED, "grant carries no ride ticket")
     try:
-        verify_ticket(
+        ticket = verify_ticket(
             grant.ticket,
             booking_keys,
             ride_id=ride_id,
@@ -142,6 +142,8 @@ def verify_grant(
         )
     except TicketError as error:
         raise Rejected(RejectReason.UNBOOKED, f"ride ticket refused: {error}") from error
+    if grant.not_after_utc_ns > ticket.not_after_utc_ns + clock_tolerance_ns:
+        raise Rejected(RejectReason.UNBOOKED, "grant outlives its ride ticket")
     if len(grant.batch_key) != BATCH_KEY_BYTES:
         raise Rejected(RejectReason.GARBAGE, f"batch key is {len(grant.batch_key)} bytes")
     return VerifiedGrant(

@@ -41,7 +41,7 @@ from vehicle_sdk.receiver.consent import (
     verify_revocation,
 )
 from vehicle_sdk.receiver.imu_buffer import DEFAULT_CAPACITY_SAMPLES, DEFAULT_PERIOD_NS, ImuBuffer
-from vehicle_sdk.receiver.rejections import RejectionLog, RejectReason, Rejected
+from vehicle_sdk.receiver.rejections import LOGGER, RejectionLog, RejectReason, Rejected
 from vehicle_sdk.receiver.results import sign_match_result
 from vehicle_sdk.receiver.sequence_window import DEFAULT_REORDER_TOLERANCE_STEPS, SequenceWindow
 from vehicle_sdk.receiver.tombstones import Tombstone, TombstoneStore
@@ -64,10 +64,16 @@ class CoreLimits:
     ``max_grants_per_ride``: a shared ride has a few riders, each phone one grant at a time (a
     restarted app makes a new one); ``max_grants_total`` bounds all rides together. Grants past
     either are refused and counted (``too_many_grants``), so memory and matching cost stay bounded.
+    ``max_grants_per_rider``: how many grants one ticketed rider key may have accepted on a ride in all,
+    so that a booked rider cannot churn grant after grant (each leaves a tombstone).
+    ``max_pending_revocations``: revocations of grants not (yet) seen, kept per ride to refuse the grant
+    should it arrive later (a vehicle that was away when the rider revoked).
     """
 
     max_grants_per_ride: int = 4
     max_grants_total: int = 64
+    max_grants_per_rider: int = 16
+    max_pending_revocations: int = 64
     clock_tolerance_ns: int = DEFAULT_CLOCK_TOLERANCE_NS
     max_validity_ns: int = MAX_GRANT_VALIDITY_NS
     reorder_tolerance_steps: int = DEFAULT_REORDER_TOLERANCE_STEPS
@@ -148,6 +154,10 @@ class _RideState:
     # bytes are not opened or verified again, other bytes under the id are (junk put under a rider's
     # grant id must not block the real grant).
     refused: dict[str, tuple[bytes, RejectReason]] = field(default_factory=dict)
+    # Sealed revocations of grant ids not held, oldest first: checked when a grant under the id opens.
+    pending_revocations: dict[str, object] = field(default_factory=dict)
+    # Ticketed rider key -> grants of it accepted on this ride.
+    grants_per_rider: dict[bytes, int] = field(default_factory=dict)
 
 
 MAX_REFUSED_REMEMBERED = 10_000
@@ -301,6 +311,9 @@ class ReceiverCore:
             raise
         if grant_id_hex(grant.grant_id) != grant_hex:
             raise Rejected(RejectReason.BAD_KEY, "grant published under another grant's key")
+        self._refuse_if_revoked_before(ride, grant_hex, grant)
+        if ride.grants_per_rider.get(grant.rider_public_key_ed25519, 0) >= self.limits.max_grants_per_rider:
+            raise Rejected(RejectReason.TOO_MANY_GRANTS, "this rider's key had its grants on the ride already")
         if len(ride.grants) >= self.limits.max_grants_per_ride:
             raise Rejected(RejectReason.TOO_MANY_GRANTS, f"ride holds {len(ride.grants)} grants already")
         if sum(len(other.grants) for other in self._rides.values()) >= self.limits.max_grants_total:
@@ -312,14 +325,33 @@ class ReceiverCore:
             ImuBuffer(self.limits.buffer_capacity_samples, self.limits.sample_period_ns),
             ClockOffsetEstimator(self.limits.clock_history),
         )
+        rider = grant.rider_public_key_ed25519
+        ride.grants_per_rider[rider] = ride.grants_per_rider.get(rider, 0) + 1
         return "granted"
+
+    def _refuse_if_revoked_before(self, ride: _RideState, grant_hex: str, grant: VerifiedGrant) -> None:
+        """Refuse (and tombstone) a grant whose revocation came before it, if that revocation is its rider's."""
+        sealed = ride.pending_revocations.pop(grant_hex, None)
+        if sealed is None:
+            return
+        try:
+            verify_revocation(sealed, grant)
+        except Rejected:
+            return  # not this grant's rider's revocation: junk under its id
+        self._bury(ride, grant_hex, DeletionReason.REVOKED, grant.not_after_utc_ns)
+        raise Rejected(RejectReason.REVOKED, "the rider revoked this grant before the vehicle saw it")
 
     def _revoke(self, ride_id: str, ride: _RideState, grant_hex: str, sealed, now_utc_ns: int) -> str | None:
         state = ride.grants.get(grant_hex)
         if state is None:
             if grant_hex in ride.tombstones:
                 return None
-            raise Rejected(RejectReason.UNKNOWN_GRANT, "revocation of a grant not held")
+            # Kept, bounded, until the grant itself shows up: then it is checked under the grant's key.
+            ride.pending_revocations.pop(grant_hex, None)
+            ride.pending_revocations[grant_hex] = sealed
+            while len(ride.pending_revocations) > self.limits.max_pending_revocations:
+                del ride.pending_revocations[next(iter(ride.pending_revocations))]
+            raise Rejected(RejectReason.UNKNOWN_GRANT, "revocation of a grant not held (kept should it come)")
         verify_revocation(sealed, state.grant)
         self._delete(ride_id, ride, grant_hex, DeletionReason.REVOKED, now_utc_ns)
         return "revoked"
@@ -429,11 +461,20 @@ class ReceiverCore:
     def _delete(self, ride_id: str, ride: _RideState, grant_hex: str, reason: DeletionReason, now_utc_ns: int) -> None:
         state = ride.grants.pop(grant_hex)
         state.buffer.clear()
-        ride.tombstones[grant_hex] = (reason, state.grant.not_after_utc_ns)
-        if self._store is not None and reason in _DURABLE_REASONS:
-            self._store.add(Tombstone(ride.tag, grant_hex, reason.value, state.grant.not_after_utc_ns))
+        self._bury(ride, grant_hex, reason, state.grant.not_after_utc_ns)
         if self._on_deleted is not None:
             self._on_deleted(ride_id, state.grant.grant_id, reason)
+
+    def _bury(self, ride: _RideState, grant_hex: str, reason: DeletionReason, not_after_utc_ns: int) -> None:
+        """Record that a grant id is gone for good (in memory, and on disk for the durable reasons)."""
+        ride.tombstones[grant_hex] = (reason, not_after_utc_ns)
+        if self._store is None or reason not in _DURABLE_REASONS:
+            return
+        try:
+            self._store.add(Tombstone(ride.tag, grant_hex, reason.value, not_after_utc_ns))
+        except (OSError, ValueError):
+            # The deletion itself has happened; only its memory across a restart is lost. Say so loudly.
+            LOGGER.exception('{"event": "tombstone_write_failed", "grant": "%s"}', grant_hex)
 
     def mark_final_match(self, ride_id: str, grant_id: bytes, now_utc_ns: int) -> None:
         """The rendezvous is decided: delete the grant's IMU ``retain_after_final_match_ns`` from now."""
@@ -486,12 +527,14 @@ class ReceiverCore:
             ]
 
     def is_known(self, ride_id: str, grant_hex: str) -> bool:
-        """Whether the grant is held, was deleted, or was refused as another vehicle's (no need to fetch it)."""
+        """Whether the grant is held or was deleted (no need to fetch it).
+
+        A grant id refused before still counts as unknown: junk put under a rider's id must not stop the
+        vehicle from asking for the real grant (asking again is cheap: refused bytes are not reopened).
+        """
         with self._lock:
             ride = self._rides.get(ride_id)
-            return ride is not None and (
-                grant_hex in ride.grants or grant_hex in ride.tombstones or grant_hex in ride.refused
-            )
+            return ride is not None and (grant_hex in ride.grants or grant_hex in ride.tombstones)
 
     def accepted_batches(self, ride_id: str, grant_id: bytes) -> int:
         """How many batches of a held grant were accepted (0 if not held)."""

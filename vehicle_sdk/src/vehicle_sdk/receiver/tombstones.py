@@ -63,6 +63,12 @@ class Tombstone:
     reason: str
     not_after_utc_ns: int
 
+    @property
+    def key(self) -> tuple[str, str]:
+        """What a tombstone is kept under: (ride tag, grant id). Grant ids are the phones' choice, so one
+        ride's tombstone must never stand for, or overwrite, another ride's under the same id."""
+        return (self.ride_tag, self.grant_hex)
+
     def __post_init__(self) -> None:
         for name in ("ride_tag", "grant_hex"):
             value = getattr(self, name)
@@ -146,7 +152,7 @@ class TombstoneStore:
         self.margin_ns = margin_ns
         self._clock = clock
         self._lock = threading.Lock()
-        self._entries: dict[str, Tombstone] = {}
+        self._entries: dict[tuple[str, str], Tombstone] = {}
         # Lines after the header, parsed or not: the file is rewritten once they far outnumber the entries.
         self._file_lines = 0
         self.skipped_lines = 0
@@ -225,8 +231,8 @@ class TombstoneStore:
             if tombstone is None:
                 self.skipped_lines += 1
             else:
-                self._entries.pop(tombstone.grant_hex, None)  # the latest line about a grant wins
-                self._entries[tombstone.grant_hex] = tombstone
+                self._entries.pop(tombstone.key, None)  # the latest line about a grant wins
+                self._entries[tombstone.key] = tombstone
         self._file_lines = len(lines) - 1
 
     def _rewrite(self) -> None:
@@ -262,7 +268,7 @@ class TombstoneStore:
 
     def _evict_earliest(self) -> None:
         earliest = min(self._entries.values(), key=lambda entry: entry.not_after_utc_ns)
-        del self._entries[earliest.grant_hex]
+        del self._entries[earliest.key]
         self.evicted += 1
 
     # -- queries -------------------------------------------------------------------------------
@@ -271,14 +277,15 @@ class TombstoneStore:
         with self._lock:
             return list(self._entries.values())
 
-    def get(self, grant_hex: str) -> Tombstone | None:
-        """The tombstone of ``grant_hex``, or None."""
+    def get(self, ride_tag: str, grant_hex: str) -> Tombstone | None:
+        """The tombstone of ``grant_hex`` on the ride of ``ride_tag``, or None."""
         with self._lock:
-            return self._entries.get(grant_hex)
+            return self._entries.get((ride_tag, grant_hex))
 
-    def __contains__(self, grant_hex: object) -> bool:
+    def __contains__(self, key: object) -> bool:
+        """Whether a (ride tag, grant hex) pair is held."""
         with self._lock:
-            return grant_hex in self._entries
+            return key in self._entries
 
     # -- changes -------------------------------------------------------------------------------
     def add(self, tombstone: Tombstone) -> None:
@@ -290,7 +297,7 @@ class TombstoneStore:
         """
         with self._lock:
             self._writable()
-            held = self._entries.get(tombstone.grant_hex)
+            held = self._entries.get(tombstone.key)
             if held == tombstone:
                 return
             full = held is None and len(self._entries) >= self.max_entries
@@ -307,8 +314,8 @@ class TombstoneStore:
             except OSError:
                 os.ftruncate(fd, size)  # no partial line left for the next one to run into
                 raise
-            self._entries.pop(tombstone.grant_hex, None)
-            self._entries[tombstone.grant_hex] = tombstone
+            self._entries.pop(tombstone.key, None)
+            self._entries[tombstone.key] = tombstone
             self._file_lines += 1
             if len(self._entries) > self.max_entries:
                 self._evict_earliest()

@@ -176,8 +176,8 @@ class VehicleReceiver:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._probe_ids = itertools.count(1)
-        # Queries in flight by what they are for: ("history" | "clock", ride_id, grant_hex).
-        self._in_flight: set[tuple[str, str, str]] = set()
+        # Queries in flight by what they are for, ("history" | "clock", ride_id, grant_hex) -> their claim.
+        self._in_flight: dict[tuple[str, str, str], object] = {}
         self._session = zenoh.open(options.zenoh_config())
         self._worker = threading.Thread(target=self._work, name="vehicle-receiver", daemon=True)
         self._worker.start()
@@ -208,10 +208,12 @@ class VehicleReceiver:
     def follow(self, ride_id: str) -> None:
         """Start receiving for ``ride_id`` (from the booking): grants, batches, liveliness, clock."""
         check_id(ride_id, "ride id")
+        # The core first, outside this adapter's lock: the core calls back into the adapter (deletions)
+        # while holding its own lock, so the two are only ever taken in that order.
+        self.core.follow(ride_id)
         with self._lock:
             if ride_id in self._rides:
                 return
-            self.core.follow(ride_id)
             session = self._session
             handles = _RideHandles(
                 subscribers=[session.declare_subscriber(ride_wildcard(ride_id, "grant"), self._on_grant_sample)],
@@ -290,20 +292,15 @@ class VehicleReceiver:
         if found is None or not _is_grant_hex(found[1]):
             return
         ride_id, grant_hex = found
-        held = self._holds(ride_id, grant_hex)
+        held_grants = {grant.grant_id.hex() for grant in self.core.grants(ride_id)}  # before this adapter's lock
+        held = grant_hex in held_grants
         present = sample.kind == zenoh.SampleKind.PUT
         with self._lock:
             handles = self._rides.get(ride_id)
             if handles is None or grant_hex == handles.own_tag:
                 return
             if grant_hex not in handles.presence and len(handles.presence) >= self.options.max_presence_per_ride:
-                self._forget_gone_phones(handles)
-                if len(handles.presence) >= self.options.max_presence_per_ride and not held:
-                    self.core.rejections.record(
-                        Rejected(RejectReason.TOO_MANY_PEERS, f"{len(handles.presence)} phones tracked"),
-                        ride_id=ride_id, kind="alive", item=grant_hex,
-                    )
-                    return
+                self._make_room(ride_id, handles, grant_hex, held_grants)
             handles.presence[grant_hex] = True if present else self.options.now_utc_ns()
         LOGGER.info(
             '{"event": "%s", "ride_id": "%s", "grant": "%s"}',
@@ -320,11 +317,21 @@ class VehicleReceiver:
             self._query_grants(ride_id)
         _call_app(self.options.on_presence, ride_id, grant_hex, present)
 
-    def _forget_gone_phones(self, handles: _RideHandles) -> None:
-        """Drop presence entries of phones that left (the table stays within its bound)."""
-        for grant_hex, state in list(handles.presence.items()):
+    def _make_room(self, ride_id: str, handles: _RideHandles, grant_hex: str, held_grants: set[str]) -> None:
+        """Keep the presence table within its bound: drop phones that left, then the oldest token of a grant
+        not held (tokens are anyone's to declare, so unknown ones must not crowd out a real phone)."""
+        for other, state in list(handles.presence.items()):
             if state is not True:
-                del handles.presence[grant_hex]
+                del handles.presence[other]
+        if len(handles.presence) < self.options.max_presence_per_ride:
+            return
+        unheld = next((other for other in handles.presence if other not in held_grants), None)
+        if unheld is not None:
+            del handles.presence[unheld]
+        self.core.rejections.record(
+            Rejected(RejectReason.TOO_MANY_PEERS, f"{len(handles.presence)} phones tracked"),
+            ride_id=ride_id, kind="alive", item=unheld or grant_hex,
+        )
 
     # -- queries (asynchronous: replies on Zenoh's threads, ended by Zenoh's timeout) -------------
     def _get(self, key: str, on_reply: Callable[[zenoh.Reply], None], on_done: Callable[[], None],
@@ -372,16 +379,21 @@ class VehicleReceiver:
         self._get(ride_wildcard(ride_id, "grant"), on_reply, on_done)
 
     def _claim(self, kind: str, ride_id: str, grant_hex: str) -> Callable[[], None] | None:
-        """Mark a per-grant query in flight; its release, or None if one is in flight already."""
+        """Mark a per-grant query in flight; its release, or None if one is in flight already.
+
+        The release frees the slot only while this claim still holds it (a probe answered early frees its
+        slot, and the next probe's claim must not be freed by the first probe's late end)."""
         slot = (kind, ride_id, grant_hex)
+        token = object()
         with self._lock:
             if slot in self._in_flight:
                 return None
-            self._in_flight.add(slot)
+            self._in_flight[slot] = token
 
         def release() -> None:
             with self._lock:
-                self._in_flight.discard(slot)
+                if self._in_flight.get(slot) is token:
+                    del self._in_flight[slot]
 
         return release
 
@@ -407,6 +419,13 @@ class VehicleReceiver:
                 handles.batch_subscribers[grant_hex] = self._session.declare_subscriber(
                     imu_key(ride_id, bytes.fromhex(grant_hex)), self._on_imu_sample
                 )
+        if not self._holds(ride_id, grant_hex):
+            # Deleted meanwhile (its deletion may have run before the subscriber was there to undeclare).
+            with self._lock:
+                handles = self._rides.get(ride_id)
+                subscriber = handles.batch_subscribers.pop(grant_hex, None) if handles is not None else None
+            if subscriber is not None:
+                subscriber.undeclare()
 
     def _probe_clock(self, ride_id: str, grant_id: bytes) -> None:
         grant_hex = grant_id.hex()
@@ -452,7 +471,10 @@ class VehicleReceiver:
     # -- core hooks ---------------------------------------------------------------------------
     def _batch(self, ride_id: str, grant_id: bytes, batch: OpenedBatch) -> None:
         if self._recorder is not None:
-            self._recorder.record(ride_id, grant_id, batch)
+            try:
+                self._recorder.record(ride_id, grant_id, batch)
+            except OSError:
+                LOGGER.exception('{"event": "debug_recording_failed", "grant": "%s"}', grant_id.hex())
         _call_app(self.options.on_batch, ride_id, grant_id, batch)
 
     def _deleted(self, ride_id: str, grant_id: bytes, reason: DeletionReason) -> None:
