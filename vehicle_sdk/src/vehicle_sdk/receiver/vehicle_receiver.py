@@ -162,7 +162,7 @@ class VehicleReceiver:
         self.options = options
         self.keys = options.keys or VehicleKeys.load(options.key_file)
         self._recorder = DebugRecorder(options.debug_recording_dir) if options.debug_recording_dir else None
-        self._tombstones = TombstoneStore.open(options.tombstones_file) if options.tombstones_file else None
+        self._tombstones = TombstoneStore.open(Path(options.tombstones_file)) if options.tombstones_file else None
         self.core = ReceiverCore(
             self.keys,
             parse_booking_keys(options.booking_keys),
