@@ -1,6 +1,7 @@
 """Golden vectors: every .bin decodes to its .json and re-encodes byte for byte; nested and sealed
 vectors hold exactly the bytes of the vectors they carry."""
 
+import base64
 import json
 import shutil
 from pathlib import Path
@@ -110,3 +111,15 @@ def test_reseal_makes_fresh_seals_that_still_open(tmp_path) -> None:
     assert vectors.check(tmp_path) == []
     for sealed in vectors.SEALED:
         assert (tmp_path / f"{sealed.name}.bin").read_bytes() != BY_NAME[sealed.name].encoded
+
+
+def test_every_signature_is_the_published_seeds_and_check_catches_a_forged_one(tmp_path) -> None:
+    assert all(BY_NAME[s.name].decoded().signature == s.signature(BY_NAME[s.name].decoded()) for s in vectors.SIGNED)
+    _copy(tmp_path)
+    signed = BY_NAME["signed_grant"].decoded()
+    signed.signature = bytes(64)
+    (tmp_path / "signed_grant.bin").write_bytes(vectors.encode(signed))
+    document = json.loads((tmp_path / "signed_grant.json").read_text())
+    document["value"]["signature"] = base64.b64encode(bytes(64)).decode()
+    (tmp_path / "signed_grant.json").write_text(json.dumps(document))
+    assert "signed_grant: signature is not the published seed's over its grant" in vectors.check(tmp_path)

@@ -13,7 +13,8 @@ the published test secrets below and find the plaintext vector's bytes.
 
 ``python -m shared_proto.vectors write`` re-encodes every ``.bin`` from its ``.json`` (run it only
 when adding a vector on purpose); ``reseal`` seals the :data:`SEALED` vectors afresh from their
-plaintext vectors (after changing one of those on purpose), ``check`` verifies everything.
+plaintext vectors (after changing one of those on purpose); ``resign`` puts the published signing keys
+into the vectors and signs them afresh, then reseals; ``check`` verifies everything, signatures included.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
 from google.protobuf import json_format, message, symbol_database
@@ -42,10 +44,16 @@ RIDE_ID = "ride-7Qx2"
 VEHICLE_ID = "vehicle-0042"
 GRANT_ID = bytes(range(16))
 
-# Published test secrets of the sealed vectors (never real keys): the vehicle's X25519 private key,
-# whose public half is vehicle_public_key's encryption key, and consent_grant's batch key.
+# Published test secrets of the sealed and signed vectors (never real keys): the vehicle's X25519 private
+# key, whose public half is vehicle_public_key's encryption key, consent_grant's batch key, and the
+# Ed25519 private keys (RFC 8032 seeds) of the rider, the booking service and the vehicle, whose public
+# halves the vectors carry. Ed25519 is deterministic: a phone SDK in another language signing the
+# plaintext vectors with these seeds must produce the committed signatures byte for byte.
 VEHICLE_X25519_PRIVATE = bytes(range(0x80, 0xA0))
 BATCH_KEY = bytes(range(0xA0, 0xC0))
+RIDER_ED25519_PRIVATE = bytes(range(0x20, 0x40))
+BOOKING_ED25519_PRIVATE = bytes(range(0x40, 0x60))
+VEHICLE_ED25519_PRIVATE = bytes(range(0x60, 0x80))
 
 # (outer vector, field, inner vector): the field holds exactly the inner vector's bytes.
 _NESTED = (
@@ -106,6 +114,43 @@ class SealedVector:
         else:
             body = sealing.seal(self.kind, BATCH_KEY, RIDE_ID, GRANT_ID, plaintext)
         return consent_pb2.ConsentMessage(**{self.field: body}) if self.field else body
+
+
+@dataclass(frozen=True)
+class SignedVector:
+    """A vector whose ``signature`` is Ed25519 by one of the published seeds over ``signing_input(context, field)``."""
+
+    name: str
+    field: str
+    context: bytes
+    seed: bytes
+
+    def signature(self, decoded: message.Message) -> bytes:
+        """The signature this vector must carry (deterministic)."""
+        return Ed25519PrivateKey.from_private_bytes(self.seed).sign(
+            contract.signing_input(self.context, getattr(decoded, self.field))
+        )
+
+
+SIGNED = (
+    SignedVector("signed_ride_ticket", "ticket", contract.TICKET_CONTEXT, BOOKING_ED25519_PRIVATE),
+    SignedVector("signed_grant", "grant", contract.GRANT_CONTEXT, RIDER_ED25519_PRIVATE),
+    SignedVector("signed_revocation", "revocation", contract.REVOCATION_CONTEXT, RIDER_ED25519_PRIVATE),
+    SignedVector("signed_match_result", "result", contract.MATCH_CONTEXT, VEHICLE_ED25519_PRIVATE),
+)
+
+# (vector, field): the field holds the public half of a published seed.
+_PUBLIC_KEYS = (
+    ("ride_ticket", "rider_public_key_ed25519", RIDER_ED25519_PRIVATE),
+    ("consent_grant", "rider_public_key_ed25519", RIDER_ED25519_PRIVATE),
+    ("booking_public_key", "signing_key_ed25519", BOOKING_ED25519_PRIVATE),
+    ("vehicle_public_key", "signing_key_ed25519", VEHICLE_ED25519_PRIVATE),
+)
+
+
+def ed25519_public(seed: bytes) -> bytes:
+    """The Ed25519 public key (32 bytes) of a published seed."""
+    return Ed25519PrivateKey.from_private_bytes(seed).public_key().public_bytes(Encoding.Raw, PublicFormat.Raw)
 
 
 SEALED = (
@@ -174,6 +219,11 @@ def contract_layouts() -> dict[str, str | int]:
     return layouts
 
 
+def _has(decoded: dict[str, message.Message], name: str, field: str) -> bool:
+    """Whether vector ``name`` decoded to a message with ``field`` (a vector swapped for another kind has not)."""
+    return name in decoded and field in decoded[name].DESCRIPTOR.fields_by_name
+
+
 def _nesting_problems(decoded: dict[str, message.Message], encoded: dict[str, bytes]) -> list[str]:
     """What breaks :data:`_NESTED`, the test secrets or :data:`SEALED` among the vectors that decode."""
     problems = []
@@ -185,6 +235,12 @@ def _nesting_problems(decoded: dict[str, message.Message], encoded: dict[str, by
     grant = decoded.get("consent_grant")
     if grant is not None and (grant.batch_key != BATCH_KEY or grant.vehicle.encryption_key_x25519 != vehicle_encryption_key()):
         problems.append("consent_grant: batch key or vehicle key is not the published test secrets'")
+    for name, field, seed in _PUBLIC_KEYS:
+        if _has(decoded, name, field) and getattr(decoded[name], field) != ed25519_public(seed):
+            problems.append(f"{name}: {field} is not the public half of its published seed")
+    for signed in SIGNED:
+        if _has(decoded, signed.name, signed.field) and decoded[signed.name].signature != signed.signature(decoded[signed.name]):
+            problems.append(f"{signed.name}: signature is not the published seed's over its {signed.field}")
     for sealed in SEALED:
         if sealed.name not in decoded or sealed.plaintext not in encoded:
             problems.append(f"{sealed.name}: it or {sealed.plaintext} is missing or does not decode")
@@ -233,6 +289,32 @@ def write(vectors_dir: Path = VECTORS_DIR) -> None:
     (vectors_dir / "contract.json").write_text(json.dumps(contract_layouts(), indent=2) + "\n")
 
 
+def resign(vectors_dir: Path = VECTORS_DIR) -> None:
+    """Put the published seeds' public keys into the vectors, re-nest them and sign them afresh (in
+    nesting order), then :func:`reseal`: after changing a plaintext vector on purpose."""
+    by_name = {vector.name: vector for vector in load(vectors_dir)}
+    messages = {name: vector.from_json() for name, vector in by_name.items()}
+    for name, field, seed in _PUBLIC_KEYS:
+        setattr(messages[name], field, ed25519_public(seed))
+    order = ("booking_public_key", "ride_ticket", "signed_ride_ticket", "vehicle_public_key", "consent_grant", "signed_grant",
+             "revocation", "signed_revocation", "match_result", "signed_match_result")
+    signed_by_name = {signed.name: signed for signed in SIGNED}
+    for name in order:
+        for outer, field, inner in _NESTED:
+            if outer == name:
+                target = getattr(messages[outer], field)
+                if isinstance(target, bytes):
+                    setattr(messages[outer], field, encode(messages[inner]))
+                else:
+                    target.CopyFrom(messages[inner])
+        if name in signed_by_name:
+            messages[name].signature = signed_by_name[name].signature(messages[name])
+    for name in order:
+        _write_json(vectors_dir / f"{name}.json", messages[name])
+        (vectors_dir / f"{name}.bin").write_bytes(encode(messages[name]))
+    reseal(vectors_dir)
+
+
 def reseal(vectors_dir: Path = VECTORS_DIR) -> None:
     """Seal every :data:`SEALED` vector afresh from its plaintext vector's ``.bin``; rewrite its ``.json`` and ``.bin``."""
     by_name = {vector.name: vector for vector in load(vectors_dir)}
@@ -244,7 +326,7 @@ def reseal(vectors_dir: Path = VECTORS_DIR) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Check or rewrite the golden vectors.")
-    parser.add_argument("action", choices=["check", "write", "reseal"])
+    parser.add_argument("action", choices=["check", "write", "reseal", "resign"])
     parser.add_argument("--dir", type=Path, default=VECTORS_DIR, help="vectors folder (default: %(default)s)")
     args = parser.parse_args(argv)
     if args.action == "write":
@@ -252,6 +334,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.action == "reseal":
         reseal(args.dir)
+        return 0
+    if args.action == "resign":
+        resign(args.dir)
         return 0
     problems = check(args.dir)
     for problem in problems:

@@ -249,3 +249,24 @@ def test_revocation_must_be_sealed_under_the_grant_key_and_signed_by_its_rider(w
 @pytest.mark.parametrize("payload", [b"", b"\xff\xff\xff", b"\x0a\x03abc", b"\x12\x00"])
 def test_garbage_is_not_a_consent_message(payload):
     assert _rejected(lambda: parse_consent_message(payload)).reason == RejectReason.GARBAGE
+
+
+def test_the_golden_vectors_grant_and_revocation_pass_the_real_receiver():
+    """The committed vectors are a working ride, not just bytes: with the published test keys the receiver
+    opens the sealed grant, verifies its rider's signature and the booking's ticket, and honours the revocation."""
+    from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
+    from shared_proto import vectors
+
+    from vehicle_sdk.receiver.core import ReceiverCore
+    from vehicle_sdk.vehicle_keys import VehicleKeys
+
+    by_name = {vector.name: vector for vector in vectors.load()}
+    keys = VehicleKeys(vectors.VEHICLE_ID, X25519PrivateKey.from_private_bytes(vectors.VEHICLE_X25519_PRIVATE),
+                       Ed25519PrivateKey.from_private_bytes(vectors.VEHICLE_ED25519_PRIVATE))
+    core = ReceiverCore(keys, (by_name["booking_public_key"].decoded(),))
+    core.follow(vectors.RIDE_ID)
+    during = consent_pb2.ConsentGrant.FromString(by_name["consent_grant"].encoded).not_before_utc_ns + SECOND_NS
+    grant_hex = vectors.GRANT_ID.hex()
+    assert core.handle_consent(vectors.RIDE_ID, grant_hex, by_name["consent_message_grant"].encoded, during) == "granted"
+    assert core.handle_consent(vectors.RIDE_ID, grant_hex, by_name["consent_message_revocation"].encoded, during) == "revoked"
+    assert core.rejections.counts() == {}
