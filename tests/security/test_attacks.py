@@ -363,7 +363,7 @@ def test_an_eavesdropper_learns_no_ids_keys_fields_or_samples(world, procs):
     needles += [rider_public, vehicle_public.encryption_key_x25519, vehicle_public.signing_key_ed25519,
                 base64.b64encode(rider_public)[:40], base64.urlsafe_b64encode(vehicle_public.signing_key_ed25519)[:40]]
     needles += _float_needles(world.csv)
-    key_pattern = re.compile(rf"^{re.escape(PREFIX)}/{ride_tag(world.ride)}/(grant|imu|match|clock|alive)/([0-9a-f]{{32}}|\*)(\?.*)?$")
+    key_pattern = re.compile(rf"^{re.escape(PREFIX)}/{ride_tag(world.ride)}/(grant|imu|match|clock|alive)/(v?[0-9a-f]{{32}}|\*)(\?.*)?$")
     for record in records:
         assert key_pattern.match(record["key"]) or not record["key"].startswith("rendezvous/"), record["key"]
         blob = record["key"].encode() + b"\0" + (record["payload"] or b"")
@@ -383,7 +383,7 @@ def test_an_eavesdropper_learns_no_ids_keys_fields_or_samples(world, procs):
         assert len(sealed.ciphertext) - TAG_BYTES in PADDED_BATCH_BYTES, len(sealed.ciphertext)
         assert b"\0" * 24 not in sealed.ciphertext  # the zero padding travels encrypted
     tokens = {r["key"].rsplit("/", 1)[-1] for r in records if r["kind"] == "token"}
-    assert tokens == {grant, vehicle_tag(world.ride, world.vehicle_id)}, tokens
+    assert tokens == {grant, "v" + vehicle_tag(world.ride, world.vehicle_id)}, tokens
     probes = [r for r in records if r["kind"] == "query" and f"/clock/{grant}" in r["key"]]
     assert probes and all(r["payload"] and b"\0" * 8 not in r["payload"] for r in probes)
 

@@ -25,7 +25,7 @@ def test_key_expressions_follow_the_design() -> None:
     assert keys.match_key(RIDE, GRANT_ID) == f"{ride}/match/{GRANT_HEX}"
     assert keys.clock_key(RIDE, GRANT_ID) == f"{ride}/clock/{GRANT_HEX}"
     assert keys.phone_alive_key(RIDE, GRANT_ID) == f"{ride}/alive/{GRANT_HEX}"
-    assert keys.vehicle_alive_key(RIDE, VEHICLE) == f"{ride}/alive/{keys.vehicle_tag(RIDE, VEHICLE)}"
+    assert keys.vehicle_alive_key(RIDE, VEHICLE) == f"{ride}/alive/v{keys.vehicle_tag(RIDE, VEHICLE)}"
     assert keys.ride_wildcard(RIDE, "imu") == f"{ride}/imu/*"
 
 

@@ -387,7 +387,7 @@ class MatchResultGate:
     ``sequence`` is above the last one delivered (so a replayed or reordered old result is dropped).
     """
 
-    def __init__(self, grant: Grant, clock_tolerance_ns: int = 5_000_000_000) -> None:
+    def __init__(self, grant: Grant, clock_tolerance_ns: int = contract.CLOCK_TOLERANCE_NS) -> None:
         self.grant = grant
         self.clock_tolerance_ns = clock_tolerance_ns
         self.last_sequence: int | None = None

@@ -39,6 +39,9 @@ PADDED_BATCH_BYTES = (264, 512, 1024, 4096, 16384, 65536 - 1024)
 
 # No Rendezvous message needs more: a receiver drops anything larger unread.
 MAX_MESSAGE_BYTES = 64 * 1024
+# How far the phone's and the vehicle's clocks may disagree when either checks the other's validity
+# windows (grants, tickets, results): both run NTP; a few seconds covers what is left.
+CLOCK_TOLERANCE_NS = 5_000_000_000
 # Longest validity a grant may ask for ("minutes, not hours").
 MAX_GRANT_VALIDITY_NS = 30 * 60 * 1_000_000_000
 

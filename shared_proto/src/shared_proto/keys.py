@@ -4,7 +4,7 @@ No ride id and no vehicle id ever appears in a key: a ride's keys live under its
 of SHA-256 over the ride id (``ride_tag``), which the booking hands to both sides out of band and an
 outsider cannot map back to a ride (ride ids are unguessable, at least 128 random bits). The vehicle's
 liveliness token names a *vehicle tag*, SHA-256 over ride id and vehicle id, so that tokens of one
-vehicle on two rides do not link. Grant ids are 16 fresh random bytes per grant, in lowercase hex.
+vehicle on two rides do not link, behind a ``v`` so that it never reads as a phone's grant id. Grant ids are 16 fresh random bytes per grant, in lowercase hex.
 
 Every id placed in a key must be a non-empty chunk of ``[A-Za-z0-9_-]``: no ``/``, no wildcard,
 so a peer cannot widen a key by choosing its id.
@@ -89,8 +89,9 @@ def phone_alive_key(ride_id: str, grant_id: bytes) -> str:
 
 
 def vehicle_alive_key(ride_id: str, vehicle_id: str) -> str:
-    """The liveliness token of a vehicle on a ride."""
-    return f"{_ride(ride_id)}/alive/{vehicle_tag(ride_id, vehicle_id)}"
+    """The liveliness token of a vehicle on a ride: ``alive/v{vehicle_tag}``, which the ``v`` keeps from
+    ever reading as a phone's grant id (32 hex characters)."""
+    return f"{_ride(ride_id)}/alive/v{vehicle_tag(ride_id, vehicle_id)}"
 
 
 def ride_wildcard(ride_id: str, kind: str) -> str:

@@ -24,7 +24,6 @@ from shared_proto.keys import (
     match_key,
     phone_alive_key,
     ride_tag,
-    vehicle_tag,
 )
 from shared_proto.sealing import SealError, open_sealed, seal_bytes
 
@@ -179,9 +178,11 @@ def test_late_follower_gets_grant_history_live_batches_clock_and_sends_sealed_si
         phone.send(first)
     caplog.set_level(logging.WARNING, logger="vehicle_sdk.receiver")
     # Batches of a grant this vehicle does not hold are not even delivered to it.
-    phone.session.put(imu_key(RIDE, bytes(16)), grant.batch(0))
-    phone.session.put(imu_key(RIDE, grant.grant_id), b"\xff garbage")
-    phone.session.put(imu_key(RIDE, grant.grant_id), bytes(MAX_MESSAGE_BYTES + 10))
+    # BLOCK, as the SDKs put: Zenoh's default (DROP) may drop a fragmented message on a loaded machine.
+    block = zenoh.CongestionControl.BLOCK
+    phone.session.put(imu_key(RIDE, bytes(16)), grant.batch(0), congestion_control=block)
+    phone.session.put(imu_key(RIDE, grant.grant_id), b"\xff garbage", congestion_control=block)
+    phone.session.put(imu_key(RIDE, grant.grant_id), bytes(MAX_MESSAGE_BYTES + 10), congestion_control=block)
     phone.send(200)
     assert net.wait_until(lambda: _held(receiver, grant) == 210, DEADLINE_S)
     assert net.wait_until(lambda: receiver.rejection_counts() == {"garbage": 1, "oversized": 1}, DEADLINE_S), \
@@ -211,8 +212,7 @@ def test_late_follower_gets_grant_history_live_batches_clock_and_sends_sealed_si
     assert net.wait_until(lambda: receiver.grants(RIDE) == [] and _held(receiver, grant) == 0, DEADLINE_S)
     with pytest.raises(KeyError):
         receiver.publish_result(RIDE, grant.grant_id, match_pb2.DECISION_MATCH)
-    own_tag = vehicle_tag(RIDE, vehicle.vehicle_id)
-    assert {grant_hex for grant_hex, _ in presence} == {grant.hex}, (presence, own_tag)
+    assert {grant_hex for grant_hex, _ in presence} == {grant.hex}, presence  # its own token is no phone
 
 
 def test_liveliness_and_revocation(phone_and_receiver, net):

@@ -15,6 +15,7 @@ from rendezvous.v1 import booking_pb2, common_pb2, consent_pb2
 from shared_proto.booking import TicketError, verify_ticket
 from shared_proto.contract import (
     BATCH_KEY_BYTES,
+    CLOCK_TOLERANCE_NS,
     ED25519_KEY_BYTES,
     GRANT_CONTEXT,
     GRANT_ID_BYTES,
@@ -29,8 +30,6 @@ from vehicle_sdk.receiver.rejections import RejectReason, Rejected
 from vehicle_sdk.vehicle_keys import VehicleKeys
 
 KNOWN_FIELDS = frozenset({common_pb2.IMU_FIELD_ACCELERATION, common_pb2.IMU_FIELD_ROTATION_RATE})
-# Phones and vehicles both run NTP; a few seconds covers what is left without stretching "minutes".
-DEFAULT_CLOCK_TOLERANCE_NS = 5_000_000_000
 
 
 @dataclass(frozen=True)
@@ -91,7 +90,7 @@ def verify_grant(
     booking_keys: Sequence[booking_pb2.BookingPublicKey],
     ride_id: str,
     now_utc_ns: int,
-    clock_tolerance_ns: int = DEFAULT_CLOCK_TOLERANCE_NS,
+    clock_tolerance_ns: int = CLOCK_TOLERANCE_NS,
     max_validity_ns: int = MAX_GRANT_VALIDITY_NS,
 ) -> VerifiedGrant:
     """Check ``signed`` as docs/protocol.md lists, its ride ticket included, or raise :class:`Rejected`.

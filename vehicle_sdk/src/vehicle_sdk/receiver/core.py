@@ -20,6 +20,7 @@ from google.protobuf.message import DecodeError
 from rendezvous.v1 import booking_pb2, clock_pb2, match_pb2
 from shared_proto.contract import (
     CHALLENGE_BYTES,
+    CLOCK_TOLERANCE_NS,
     MAX_GRANT_VALIDITY_NS,
     MAX_MESSAGE_BYTES,
     SEAL_CLOCK_PROBE,
@@ -33,7 +34,6 @@ from vehicle_sdk.imu_window import WINDOW_SAMPLES, ImuWindow, imu_window
 from vehicle_sdk.receiver.batches import OpenedBatch, open_batch, parse_sealed_batch
 from vehicle_sdk.receiver.clock_offset import ClockExchange, ClockExchangeError, ClockOffset, ClockOffsetEstimator
 from vehicle_sdk.receiver.consent import (
-    DEFAULT_CLOCK_TOLERANCE_NS,
     VerifiedGrant,
     open_signed_grant,
     parse_consent_message,
@@ -74,7 +74,7 @@ class CoreLimits:
     max_grants_total: int = 64
     max_grants_per_rider: int = 16
     max_pending_revocations: int = 64
-    clock_tolerance_ns: int = DEFAULT_CLOCK_TOLERANCE_NS
+    clock_tolerance_ns: int = CLOCK_TOLERANCE_NS
     max_validity_ns: int = MAX_GRANT_VALIDITY_NS
     reorder_tolerance_steps: int = DEFAULT_REORDER_TOLERANCE_STEPS
     buffer_capacity_samples: int = DEFAULT_CAPACITY_SAMPLES
@@ -185,7 +185,8 @@ DeletionCallback = Callable[[str, bytes, DeletionReason], None]
 BatchCallback = Callable[[str, bytes, OpenedBatch], None]
 
 
-def _is_grant_hex(text: str) -> bool:
+def is_grant_hex(text: str) -> bool:
+    """Whether a key chunk names a grant: 32 lowercase hex characters."""
     return len(text) == 32 and all(c in "0123456789abcdef" for c in text)
 
 
@@ -267,7 +268,7 @@ class ReceiverCore:
                 ride = self._rides.get(ride_id)
                 if ride is None:
                     raise Rejected(RejectReason.UNKNOWN_GRANT, "ride not followed")
-                if not _is_grant_hex(grant_hex):
+                if not is_grant_hex(grant_hex):
                     raise Rejected(RejectReason.BAD_KEY, "key names no grant id")
                 message = parse_consent_message(payload)
                 if message.WhichOneof("body") == "sealed_grant":

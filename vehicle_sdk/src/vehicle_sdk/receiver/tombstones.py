@@ -29,13 +29,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import TracebackType
 
-from vehicle_sdk.receiver.consent import DEFAULT_CLOCK_TOLERANCE_NS
+from shared_proto.contract import CLOCK_TOLERANCE_NS
 
 FORMAT = "rendezvous-tombstones/1"
 DEFAULT_MAX_ENTRIES = 100_000
 # The horizon ReceiverCore.enforce_retention forgets its in-memory tombstones at: past it, a replayed
 # grant is refused as expired by the clock check alone.
-DEFAULT_MARGIN_NS = 2 * DEFAULT_CLOCK_TOLERANCE_NS
+DEFAULT_MARGIN_NS = 2 * CLOCK_TOLERANCE_NS
 
 _HEX32 = re.compile(r"[0-9a-f]{32}")
 _REASON = re.compile(r"[a-z][a-z_]{0,63}")

@@ -8,7 +8,8 @@ phone's clock, enforces retention, and puts sealed, signed MatchResults.
 
 No query ever waits on a peer: every get is asynchronous (its replies are handled on Zenoh's
 threads as they come, and Zenoh ends it at its timeout), and there is at most one grant query per
-ride, one history query and one clock probe per grant in flight at a time, so a silent or slow peer
+ride, one history query and one unanswered clock probe per grant in flight at a time (an answered
+probe may still wait out a silent peer's 1 s timeout beside the next one), so a silent or slow peer
 delays nothing else and the number of pending queries is bounded by the rides and grants held.
 Everything a peer sends goes through the core's checks; nothing a peer sends can stop it.
 """
@@ -35,7 +36,6 @@ from shared_proto.keys import (
     match_key,
     ride_wildcard,
     vehicle_alive_key,
-    vehicle_tag,
 )
 
 from vehicle_sdk.imu_window import WINDOW_SAMPLES
@@ -47,6 +47,7 @@ from vehicle_sdk.receiver.core import (
     DeletionReason,
     ReceivedImuWindow,
     ReceiverCore,
+    is_grant_hex,
     parse_key,
 )
 from vehicle_sdk.receiver.debug_recording import DebugRecorder
@@ -136,16 +137,10 @@ def _call_app(callback: Callable | None, *args: object) -> None:
         LOGGER.exception('{"event": "callback_error", "callback": "%s"}', getattr(callback, "__name__", "?"))
 
 
-def _is_grant_hex(text: str) -> bool:
-    return len(text) == 32 and all(c in "0123456789abcdef" for c in text)
-
-
 @dataclass
 class _RideHandles:
     subscribers: list
     token: object
-    # This vehicle's own token chunk on the ride (it looks like a grant id: 32 hex characters).
-    own_tag: str
     # Grant hex of each phone whose liveliness token is up -> True; gone -> UTC ns it left.
     presence: dict[str, bool | int] = field(default_factory=dict)
     # Grant hex -> the subscriber to that grant's batches (held grants only).
@@ -218,7 +213,6 @@ class VehicleReceiver:
             handles = _RideHandles(
                 subscribers=[session.declare_subscriber(ride_wildcard(ride_id, "grant"), self._on_grant_sample)],
                 token=session.liveliness().declare_token(vehicle_alive_key(ride_id, self.keys.vehicle_id)),
-                own_tag=vehicle_tag(ride_id, self.keys.vehicle_id),
             )
             self._rides[ride_id] = handles
             handles.subscribers.append(
@@ -289,7 +283,7 @@ class VehicleReceiver:
 
     def _on_alive_sample(self, sample: zenoh.Sample) -> None:
         found = self._ride_of(str(sample.key_expr), "alive")
-        if found is None or not _is_grant_hex(found[1]):
+        if found is None or not is_grant_hex(found[1]):
             return
         ride_id, grant_hex = found
         held_grants = {grant.grant_id.hex() for grant in self.core.grants(ride_id)}  # before this adapter's lock
@@ -297,7 +291,7 @@ class VehicleReceiver:
         present = sample.kind == zenoh.SampleKind.PUT
         with self._lock:
             handles = self._rides.get(ride_id)
-            if handles is None or grant_hex == handles.own_tag:
+            if handles is None:
                 return
             if grant_hex not in handles.presence and len(handles.presence) >= self.options.max_presence_per_ride:
                 self._make_room(ride_id, handles, grant_hex, held_grants)
