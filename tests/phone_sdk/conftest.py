@@ -13,10 +13,7 @@ from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 from rendezvous.v1 import common_pb2
 from shared_proto.identity import vehicle_key_to_text
 
-REAL_IMU_DIR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "real_imu"
-TYREX_IOS = REAL_IMU_DIR / "tyrex" / "ios"
-TEXTING = TYREX_IOS / "Guillaume_iPhone5_NoDist_Texting"
-SWINGING = TYREX_IOS / "Guillaume_iPhone5_NoDist_Swinging"
+from ..waiting import free_port
 
 
 def _raw(key) -> bytes:
@@ -49,26 +46,10 @@ def vehicle() -> Vehicle:
     return Vehicle.generate()
 
 
-@pytest.fixture(scope="session")
-def real_imu_dir() -> Path:
-    if not REAL_IMU_DIR.exists():
-        pytest.fail(f"the real recordings are expected at {REAL_IMU_DIR} (../shared/data beside the checkout)")
-    return REAL_IMU_DIR
-
-
-def free_port() -> int:
-    """A free loopback TCP port (bound and released: parallel test runs never collide)."""
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 def zenoh_peer(*, listen: str | None = None, connect: str | None = None):
     """A Zenoh peer session with the settings of ../shared/notes/zenoh.md (the vehicle's stand-in)."""
     import zenoh
 
-    from phone_sdk.zenoh_config import session_config
+    from shared_proto.zenoh_config import session_config
 
     return zenoh.open(session_config(listen=[listen] if listen else (), connect=[connect] if connect else ()))

@@ -7,9 +7,8 @@ import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
-from phone_sdk.batch import Batcher, decode_batch, encode_batch
+from shared_proto.batch import Batcher, decode_batch, encode_batch
 from phone_sdk.consent import (
-    BatchSealer,
     ConsentError,
     DeviceKey,
     InvalidVehicleKeyError,
@@ -18,15 +17,13 @@ from phone_sdk.consent import (
     answer_clock_probe,
     create_grant,
     create_revocation,
-    open_sealed_batch,
-    pad_batch,
     parse_vehicle_key,
 )
-from phone_sdk.grid import SAMPLE_PERIOD_NS, UniformImuSeries
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS, UniformImuSeries
 from rendezvous.v1 import booking_pb2, clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2
 from shared_proto import contract
 from shared_proto.booking import ticket_to_text
-from shared_proto.sealing import SealError, open_grant, open_sealed, seal_bytes
+from shared_proto.sealing import BatchSealer, SealError, open_grant, open_sealed, open_sealed_batch, pad_batch, seal_bytes
 from shared_proto.vectors import load
 
 from vehicle_sdk.receiver.core import ReceiverCore
@@ -95,25 +92,25 @@ def test_only_the_granted_vehicle_opens_the_grant_and_the_batches(vehicle):
         with pytest.raises(SealError):
             open_grant(sealed, private, ride, grant_id)
     key = batch_key(vehicle, grant)
-    batch = BatchSealer(grant).seal(imu_pb2.ImuBatch(sequence=7, sample_count=1))
+    batch = BatchSealer(grant.batch_key, grant.ride_id, grant.grant_id).seal(imu_pb2.ImuBatch(sequence=7, sample_count=1))
     assert len(batch.nonce) == 12
     assert open_sealed_batch(batch.SerializeToString(), key, RIDE).sequence == 7
-    with pytest.raises(ConsentError):
+    with pytest.raises(SealError):
         open_sealed_batch(batch, bytes(32), RIDE)
-    with pytest.raises(ConsentError):
+    with pytest.raises(SealError):
         open_sealed_batch(batch, key, "another-ride")
     replayed = imu_pb2.SealedBatch()
     replayed.CopyFrom(batch)
     replayed.sequence = 8  # moved to another sequence: the AAD no longer matches
-    with pytest.raises(ConsentError):
+    with pytest.raises(SealError):
         open_sealed_batch(replayed, key, RIDE)
-    with pytest.raises(ConsentError):
+    with pytest.raises(SealError):
         open_sealed_batch(b"\x00garbage", key, RIDE)
 
 
 def test_nonces_batch_keys_and_grant_ids_are_fresh(vehicle):
     grant = booked_grant(vehicle, RIDE)
-    sealer = BatchSealer(grant)
+    sealer = BatchSealer(grant.batch_key, grant.ride_id, grant.grant_id)
     nonces = {sealer.seal(imu_pb2.ImuBatch(sequence=i)).nonce for i in range(200)}
     assert len(nonces) == 200
     others = [booked_grant(vehicle, RIDE) for _ in range(5)]
@@ -249,7 +246,7 @@ def test_padding_matches_the_golden_vector():
 
 def test_sealed_batches_of_every_length_take_one_of_a_few_sizes(vehicle):
     grant = booked_grant(vehicle, RIDE, now_utc_ns=179_600_000_000 * SAMPLE_PERIOD_NS)
-    sealer, batcher = BatchSealer(grant), Batcher(grant.not_before_utc_ns, grant.fields)
+    sealer, batcher = BatchSealer(grant.batch_key, grant.ride_id, grant.grant_id), Batcher(grant.not_before_utc_ns, grant.fields)
     batches = batcher.push(_series(2000, 3, 0.05)) + batcher.flush()
     sizes = {len(sealer.seal(batch).ciphertext) - contract.TAG_BYTES for batch in batches}
     assert sizes <= set(contract.PADDED_BATCH_BYTES) and len(sizes) <= 2

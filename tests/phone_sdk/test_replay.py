@@ -7,7 +7,7 @@ import pytest
 
 from phone_sdk.__main__ import main as cli
 from phone_sdk.consent import DeviceKey
-from phone_sdk.recording import write_recording_csv
+from shared_proto.imu.recording import write_recording_csv
 from phone_sdk.replay import build_parser, main
 from shared_proto.booking import ticket_to_text
 

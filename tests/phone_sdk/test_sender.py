@@ -5,21 +5,22 @@ The two-process tests (phone process and subscriber process) are in test_sender_
 
 import threading
 import time
-from collections.abc import Callable
 
 import numpy as np
 import pytest
 import zenoh
 
-from phone_sdk.batch import decode_batch
-from phone_sdk.checks import ChunkError, LikelyUnitsError
-from phone_sdk.consent import ConsentError, DeviceKey, InvalidVehicleKeyError, open_sealed_batch
+from shared_proto.batch import decode_batch
+from shared_proto.imu.checks import ChunkError, LikelyUnitsError
+from phone_sdk.consent import ConsentError, DeviceKey, InvalidVehicleKeyError
+from shared_proto.sealing import open_sealed_batch
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
 from rendezvous.v1 import clock_pb2, consent_pb2
 from shared_proto import contract
 from shared_proto.keys import match_key
 from shared_proto.sealing import open_sealed, seal_bytes
 
+from ..waiting import wait_until
 from .conftest import Vehicle, free_port, zenoh_peer
 from .wire import opened_grant, sealed_result, ticket_for
 
@@ -34,20 +35,13 @@ def _options(vehicle: Vehicle, **overrides) -> PhoneSenderOptions:
     return PhoneSenderOptions(**(values | overrides))
 
 
-def _poll(predicate: Callable[[], bool], timeout_s: float = 10.0) -> bool:
-    """Wait until ``predicate()`` holds (a hang guard, not a timing); returns its last value."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return predicate()
-
 
 @pytest.fixture
 def link(vehicle):
     """A PhoneSender listening on a fresh port and a vehicle session connected to it."""
     port = free_port()
     heard = {"matches": [], "motion": []}
-    sender = PhoneSender(_options(vehicle, listen_endpoints=(f"tcp/127.0.0.1:{port}",), history_s=2.0,
+    sender = PhoneSender.create(_options(vehicle, listen_endpoints=(f"tcp/127.0.0.1:{port}",), history_s=2.0,
                                   on_match=heard["matches"].append, on_motion=heard["motion"].append))
     session = zenoh_peer(connect=f"tcp/127.0.0.1:{port}")
     _wait_for_the_phone(session, sender)
@@ -176,7 +170,7 @@ def test_only_fresh_results_sealed_and_signed_for_this_grant_reach_the_app(link,
     ]
     for payload in payloads:
         publisher.put(payload)
-    assert _poll(lambda: sender.stats.matches_delivered + sum(
+    assert wait_until(lambda: sender.stats.matches_delivered + sum(
         count for reason, count in sender.rejections.items() if reason.startswith("match_")) == len(payloads))
     assert [result.track_id for result in heard["matches"]] == [12, 14]
     assert {reason: count for reason, count in sender.rejections.items() if reason.startswith("match_")} == {
@@ -204,7 +198,7 @@ def test_nothing_on_the_wire_names_the_ride_the_vehicle_the_rider_or_the_grant(l
     [reply] = _replies(session, sender.clock_key, _probe(sender, 1, bytes(16)))
     seen.append((sender.clock_key, reply))
     sender.revoke()
-    assert _poll(lambda: any(consent_pb2.ConsentMessage.FromString(p).WhichOneof("body") == "sealed_revocation"
+    assert wait_until(lambda: any(consent_pb2.ConsentMessage.FromString(p).WhichOneof("body") == "sealed_revocation"
                              for k, p in list(seen) if "/grant/" in k))
     for sniffer in sniffers:
         sniffer.undeclare()
@@ -334,7 +328,7 @@ def test_a_failing_app_callback_does_not_stop_the_stream(vehicle):
 
 
 def test_close_releases_the_session_even_when_the_buffered_samples_are_refused(vehicle):
-    sender = PhoneSender(_options(vehicle))
+    sender = PhoneSender.create(_options(vehicle))
     times = 10.0 + 0.01 * np.arange(400)
     refused = 0
     for i in range(400):  # m/s² passed as g, one sample at a time, as a buggy app would

@@ -10,30 +10,20 @@ import numpy as np
 import pytest
 from cryptography.hazmat.primitives import serialization
 
-from phone_sdk.batch import ACCELERATION_SCALE_MPS2, ROTATION_RATE_SCALE_RADPS
+from shared_proto.batch import ACCELERATION_SCALE_MPS2, ROTATION_RATE_SCALE_RADPS
 from phone_sdk.consent import DeviceKey
-from phone_sdk.grid import SAMPLE_PERIOD_NS
-from phone_sdk.pipeline import process_csv
-from phone_sdk.recording import write_recording_csv
-from phone_sdk.samples import STANDARD_GRAVITY_MPS2
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS
+from shared_proto.imu.pipeline import process_csv
 from shared_proto.booking import ticket_to_text
 from shared_proto.contract import PADDED_BATCH_BYTES
 
+from ..recordings import swinging_recording_csv
 from .conftest import free_port
 from .wire import ticket_for
 
 pytestmark = pytest.mark.slow
 SUBSCRIBER = Path(__file__).with_name("zenoh_subscriber.py")
 RIDE = "ride-two-proc"
-
-
-def _recording(path: Path, seconds: float) -> Path:
-    rng = np.random.default_rng(7)
-    times = 2000.0 + np.cumsum(rng.uniform(0.0099, 0.0106, int(seconds * 97)))
-    physical = np.stack([np.sin(2 * np.pi * 1.7 * times), 0.5 * np.cos(2 * np.pi * 0.8 * times), 0.2 * np.sin(times)], axis=1)
-    rotation = np.stack([0.4 * np.cos(2 * np.pi * 1.2 * times), 0.1 * np.sin(times), 0 * times], axis=1)
-    received = (1_796_000_000_000_000_000 + times * 1e9 + rng.exponential(2e6, len(times)) + 3e5).astype(np.int64)
-    return write_recording_csv(path, times, np.maximum.accumulate(received), -physical / STANDARD_GRAVITY_MPS2, rotation)
 
 
 def _secret_hex(vehicle) -> str:
@@ -84,7 +74,7 @@ def _second_subscriber_got_every_batch(phone, second, seen_path):
 
 
 def test_every_sample_arrives_once_in_order_equal_to_offline_and_only_for_the_right_key(tmp_path, vehicle):
-    recording = _recording(tmp_path / "imu" / "rider.csv", seconds=4.0)
+    recording = swinging_recording_csv(tmp_path / "imu" / "rider.csv", 4.0, seed=7, start_s=2000.0)
     port = free_port()
     out = tmp_path / "seen.json"
     subscriber = _subscriber(vehicle, out, "--listen", f"tcp/127.0.0.1:{port}")
@@ -118,7 +108,7 @@ def test_every_sample_arrives_once_in_order_equal_to_offline_and_only_for_the_ri
 
 
 def test_a_vehicle_that_drops_off_and_comes_back_gets_the_history_and_the_phone_carries_on(tmp_path, vehicle):
-    recording = _recording(tmp_path / "rider.csv", seconds=6.0)
+    recording = swinging_recording_csv(tmp_path / "rider.csv", 6.0, seed=7, start_s=2000.0)
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     phone = _phone(vehicle, recording, "--listen", endpoint, "--speed", "1", "--linger", "3")
@@ -132,7 +122,7 @@ def test_a_vehicle_that_drops_off_and_comes_back_gets_the_history_and_the_phone_
 
 
 def test_a_phone_that_connects_reconnects_when_the_vehicle_comes_back(tmp_path, vehicle):
-    recording = _recording(tmp_path / "rider.csv", seconds=7.0)
+    recording = swinging_recording_csv(tmp_path / "rider.csv", 7.0, seed=7, start_s=2000.0)
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     first = _subscriber(vehicle, tmp_path / "first.json", "--listen", endpoint, "--stop-after-batches", "4")

@@ -58,3 +58,26 @@ def sealed_result(vehicle: Vehicle, grant: Grant, *, signer: Vehicle | None = No
     signature = (signer or vehicle).signing_private.sign(contract.signing_input(contract.MATCH_CONTEXT, result))
     signed = match_pb2.SignedMatchResult(result=result, signature=signature).SerializeToString(deterministic=True)
     return seal_bytes(contract.SEAL_MATCH, seal_key or grant.batch_key, grant.ride_id, grant.grant_id, signed)
+
+
+def sealed_show(vehicle: Vehicle, grant: Grant, *, signer: Vehicle | None = None, seal_key: bytes | None = None,
+                kind: bytes = contract.SEAL_SHOW, **fields) -> bytes:
+    """A show request as the vehicle puts it on ``show/{grant_id}``: signed (by ``signer``, default the vehicle)
+    and sealed under ``seal_key`` (default the grant's batch key) as ``kind`` (default SEAL_SHOW), built here
+    from docs/protocol.md rather than by shared_proto.show, so that malformed ones can be made too.
+
+    ``fields`` override the ShowRequest's (default: a fresh nonce, three beats starting 1 s after ``start_utc_ns``
+    or the grant's not-before, deadline 8 s after the start, sequence 1).
+    """
+    import os
+
+    start = fields.pop("start_utc_ns", grant.not_before_utc_ns + 1_000_000_000)
+    values = dict(ride_id=grant.ride_id, vehicle_id=vehicle.public.vehicle_id, grant_id=grant.grant_id,
+                  nonce=os.urandom(16), gesture=match_pb2.Gesture(kind=match_pb2.GESTURE_KIND_RAISE,
+                                                                  beat_offsets_ms=[0, 800, 2100]),
+                  start_utc_ns=start, deadline_utc_ns=start + 8_000_000_000, sequence=1)
+    values.update(fields)
+    request = match_pb2.ShowRequest(**values).SerializeToString(deterministic=True)
+    signature = (signer or vehicle).signing_private.sign(contract.signing_input(contract.SHOW_CONTEXT, request))
+    signed = match_pb2.SignedShowRequest(request=request, signature=signature).SerializeToString(deterministic=True)
+    return seal_bytes(kind, seal_key or grant.batch_key, grant.ride_id, grant.grant_id, signed)

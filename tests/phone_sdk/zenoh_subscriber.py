@@ -23,13 +23,12 @@ import numpy as np
 import zenoh
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
-from phone_sdk.batch import decode_batch
-from phone_sdk.consent import ConsentError, open_sealed_batch
-from phone_sdk.zenoh_config import session_config
+from shared_proto.batch import decode_batch
+from shared_proto.zenoh_config import session_config
 from rendezvous.v1 import clock_pb2, consent_pb2, imu_pb2
 from shared_proto.contract import CHALLENGE_BYTES, SEAL_CLOCK_PROBE, SEAL_CLOCK_REPLY
 from shared_proto.keys import clock_key, ride_wildcard
-from shared_proto.sealing import SealError, open_grant, open_sealed, seal_bytes
+from shared_proto.sealing import SealError, open_grant, open_sealed, open_sealed_batch, seal_bytes
 
 
 def main() -> int:
@@ -134,7 +133,7 @@ def main() -> int:
         try:
             open_sealed_batch(sealed, os.urandom(32), args.ride)
             record["wrong_batch_key_opened"] = True
-        except ConsentError:
+        except SealError:
             pass
         decoded = decode_batch(batch)
         record["padded_bytes"].append(batch.ByteSize())

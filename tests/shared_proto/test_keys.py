@@ -1,3 +1,4 @@
+import dataclasses
 import hashlib
 import re
 import struct
@@ -5,6 +6,7 @@ import struct
 import pytest
 
 from shared_proto import keys
+from shared_proto.grant_id import GrantId, InvalidGrantIdError
 
 GRANT_ID = bytes(range(16))
 GRANT_HEX = "000102030405060708090a0b0c0d0e0f"
@@ -14,7 +16,7 @@ TAG = re.compile(r"^[0-9a-f]{32}$")
 
 
 def _every_key(ride_id: str, vehicle_id: str) -> list[str]:
-    grant_keys = [make(ride_id, GRANT_ID) for make in (keys.grant_key, keys.imu_key, keys.match_key, keys.clock_key, keys.phone_alive_key)]
+    grant_keys = [make(ride_id, GRANT_ID) for make in (keys.grant_key, keys.imu_key, keys.match_key, keys.show_key, keys.clock_key, keys.phone_alive_key)]
     return grant_keys + [keys.vehicle_alive_key(ride_id, vehicle_id)] + [keys.ride_wildcard(ride_id, kind) for kind in sorted(keys.KINDS)]
 
 
@@ -69,3 +71,28 @@ def test_grant_ids_must_be_16_bytes_and_kinds_known() -> None:
         keys.grant_key("r1", b"short")
     with pytest.raises(keys.InvalidKeyIdError):
         keys.ride_wildcard("r1", "secrets")
+
+
+def test_a_grant_id_is_sixteen_bytes_with_one_key_form() -> None:
+    raw = bytes(range(16))
+    grant_id = GrantId(raw)
+    assert bytes(grant_id) == raw and grant_id.hex() == raw.hex() == str(grant_id)
+    assert GrantId.from_hex(raw.hex()) == grant_id and GrantId.of(raw) == grant_id and GrantId.of(grant_id) is grant_id
+    assert {grant_id: 1}[GrantId(bytearray(raw))] == 1
+    assert keys.imu_key("ride-1", grant_id) == keys.imu_key("ride-1", raw)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        grant_id.value = bytes(16)  # type: ignore[misc]
+    for text in ("", raw.hex().upper(), raw.hex()[:-1], raw.hex() + "0", "v" + raw.hex()[1:], raw.hex()[:-1] + "g"):
+        with pytest.raises(InvalidGrantIdError):
+            GrantId.from_hex(text)
+    for value in (bytes(15), bytes(17), raw.hex()):
+        with pytest.raises(InvalidGrantIdError):
+            GrantId(value)  # type: ignore[arg-type]
+    assert GrantId.generate() != GrantId.generate()
+
+
+def test_show_requests_have_their_own_per_grant_key() -> None:
+    ride = f"{keys.PREFIX}/{keys.ride_tag(RIDE)}"
+    assert keys.show_key(RIDE, GRANT_ID) == f"{ride}/show/{GRANT_HEX}"
+    assert keys.ride_wildcard(RIDE, "show") == f"{ride}/show/*"
+    assert "show" in keys.KINDS

@@ -3,29 +3,29 @@
 Pure functions over keys and messages (no Zenoh). The rider's *ride key* (Ed25519, fresh for every ride,
 so rides do not link) signs a grant for one ride, one vehicle, a chosen set of fields and a few
 minutes; the grant carries the booking service's ticket for that ride key and a fresh 32-byte batch
-key, and travels only sealed to the vehicle (HPKE). Batches are encrypted under the batch key with
-ChaCha20-Poly1305, ride, grant and sequence bound in and padded to a few fixed sizes; revocations,
-clock replies and match results are sealed under it too (:mod:`shared_proto.sealing`).
+key, and travels only sealed to the vehicle (HPKE). Batches, revocations, clock replies and match
+results are sealed under the batch key by :mod:`shared_proto.sealing`, the one implementation both
+sides use.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from cryptography.exceptions import InvalidSignature, InvalidTag
+from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PublicKey
 from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
 from google.protobuf.message import DecodeError
 
-from rendezvous.v1 import booking_pb2, clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2
+from rendezvous.v1 import booking_pb2, clock_pb2, common_pb2, consent_pb2, match_pb2
 from shared_proto import contract
 from shared_proto.booking import TicketError, ticket_from_text
+from shared_proto.grant_id import GrantId
 from shared_proto.identity import InvalidVehicleKeyError, check_vehicle_key, vehicle_key_from_text
 from shared_proto.key_files import KeyFileError, b64, read_key_file, unb64, write_key_file
 from shared_proto.keys import check_id
@@ -46,14 +46,11 @@ __all__ = [
     "Grant",
     "InvalidVehicleKeyError",
     "MatchResultError",
-    "BatchSealer",
     "MatchResultGate",
     "answer_clock_probe",
     "check_ticket",
     "create_grant",
     "create_revocation",
-    "open_sealed_batch",
-    "pad_batch",
     "parse_fields",
     "parse_ticket",
     "parse_vehicle_key",
@@ -269,7 +266,7 @@ def create_grant(
     not_after = min(now + validity_ns, ticket_body.not_after_utc_ns)
     if not_after <= now:
         raise ConsentError("the ride ticket has expired: ask the booking for a new one")
-    grant_id = os.urandom(contract.GRANT_ID_BYTES)
+    grant_id = bytes(GrantId.generate())
     batch_key = ChaCha20Poly1305.generate_key()
     message = consent_pb2.ConsentGrant(
         ride_id=ride_id,
@@ -302,81 +299,6 @@ def create_revocation(device_key: DeviceKey, grant: Grant, *, now_utc_ns: int | 
     ).SerializeToString(deterministic=True)
     sealed = seal(contract.SEAL_REVOCATION, grant.batch_key, grant.ride_id, grant.grant_id, signed)
     return consent_pb2.ConsentMessage(sealed_revocation=sealed).SerializeToString(deterministic=True)
-
-
-def _filler_bytes(gap: int) -> int | None:
-    """Length L >= 1 of a ``padding`` field that adds exactly ``gap`` bytes (1 tag byte + varint(L) + L), or None.
-
-    Gaps of 1, 2 and 130 bytes have no such field (an empty bytes field is not serialised at all).
-    """
-    for varint_bytes in (1, 2, 3):
-        length = gap - 1 - varint_bytes
-        if length >= 1 and max(1, (length.bit_length() + 6) // 7) == varint_bytes:
-            return length
-    return None
-
-
-def pad_batch(batch: imu_pb2.ImuBatch) -> bytes:
-    """``batch`` serialised with zero ``padding`` to exactly one of :data:`shared_proto.contract.PADDED_BATCH_BYTES`.
-
-    The smallest size that the batch lands on exactly, with a padding field or without one, is
-    chosen; a batch that lands on none (larger than the largest size, or in one of its few holes) goes
-    unpadded.
-    """
-    padded = imu_pb2.ImuBatch()
-    padded.CopyFrom(batch)
-    padded.ClearField("padding")
-    size = padded.ByteSize()
-    for target in contract.PADDED_BATCH_BYTES:
-        if target == size:
-            break
-        filler = _filler_bytes(target - size) if target > size else None
-        if filler is not None:
-            padded.padding = bytes(filler)
-            break
-    return padded.SerializeToString(deterministic=True)
-
-
-class BatchSealer:
-    """Seals ImuBatches of one grant for its vehicle (a random 12-byte nonce per batch)."""
-
-    def __init__(self, grant: Grant) -> None:
-        self.grant = grant
-        self._aead = ChaCha20Poly1305(grant.batch_key)
-
-    def seal(self, batch: imu_pb2.ImuBatch) -> imu_pb2.SealedBatch:
-        """The SealedBatch of ``batch``, padded (its ``sequence`` goes outside too and into the AAD)."""
-        nonce = os.urandom(contract.NONCE_BYTES)
-        associated = contract.batch_associated_data(self.grant.ride_id, self.grant.grant_id, batch.sequence)
-        ciphertext = self._aead.encrypt(nonce, pad_batch(batch), associated)
-        return imu_pb2.SealedBatch(grant_id=self.grant.grant_id, sequence=batch.sequence, nonce=nonce, ciphertext=ciphertext)
-
-
-def open_sealed_batch(sealed: bytes | imu_pb2.SealedBatch, batch_key: bytes, ride_id: str) -> imu_pb2.ImuBatch:
-    """The inverse of :meth:`BatchSealer.seal`: decrypt, authenticate, check the inner sequence.
-
-    Raises :class:`ConsentError` for anything that is not an intact batch of this grant.
-    """
-    if isinstance(sealed, (bytes, bytearray, memoryview)):
-        if len(sealed) > contract.MAX_MESSAGE_BYTES:
-            raise ConsentError("sealed batch larger than MAX_MESSAGE_BYTES")
-        try:
-            sealed = imu_pb2.SealedBatch.FromString(bytes(sealed))
-        except DecodeError as error:
-            raise ConsentError(f"not a SealedBatch: {error}") from error
-    if len(sealed.nonce) != contract.NONCE_BYTES or len(sealed.grant_id) != contract.GRANT_ID_BYTES:
-        raise ConsentError("sealed batch has a malformed nonce or grant id")
-    associated = contract.batch_associated_data(ride_id, sealed.grant_id, sealed.sequence)
-    try:
-        plaintext = ChaCha20Poly1305(batch_key).decrypt(sealed.nonce, sealed.ciphertext, associated)
-        batch = imu_pb2.ImuBatch.FromString(plaintext)
-    except InvalidTag as error:
-        raise ConsentError("sealed batch does not authenticate under this key, ride and sequence") from error
-    except DecodeError as error:
-        raise ConsentError(f"sealed batch holds no ImuBatch: {error}") from error
-    if batch.sequence != sealed.sequence:
-        raise ConsentError("inner sequence differs from the outer one")
-    return batch
 
 
 class MatchResultGate:

@@ -1,9 +1,7 @@
-"""Motion sufficiency: is the phone moving enough for its motion to be matched?
-
-The paper drops windows whose target acceleration magnitude has a standard deviation under
-0.02 m/s² (about 25% of its samples): such a phone cannot be told apart from any still person.
-The phone SDK tells the app so it can ask the rider to move the phone. One definition, used
-here and importable by the vehicle and training (:func:`acceleration_magnitude_std`).
+"""The app's motion hint: tells the app when the phone moves too little to be matched, so it can ask
+the rider to move the phone. The rule is the vehicle's still-phone rule, :func:`shared_proto.imu.motion.is_still_phone`
+with :data:`~shared_proto.imu.motion.STILL_PHONE_STD_MPS2` (one definition for phone and vehicle): the rider is
+asked exactly when the vehicle would not say "match" from this phone among several people.
 """
 
 from __future__ import annotations
@@ -14,30 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phone_sdk.grid import UniformImuSeries
+from shared_proto.imu.grid import UniformImuSeries
+from shared_proto.imu.motion import STILL_PHONE_STD_MPS2, is_still_phone
 
-LOW_MOTION_STD_MPS2 = 0.02
-"""The paper's threshold on the std of |acceleration| over a window, m/s²."""
-
-WINDOW_SAMPLES = 500
-"""5 s at 100 Hz: the matching window's span."""
-
-
-def acceleration_magnitude_std(acceleration_mps2: np.ndarray) -> float:
-    """Standard deviation of |a| over a window; ``acceleration_mps2`` [N, 3] in m/s² (NaN rows ignored)."""
-    magnitude = np.linalg.norm(np.asarray(acceleration_mps2, dtype=np.float64).reshape(-1, 3), axis=1)
-    magnitude = magnitude[np.isfinite(magnitude)]
-    return float(magnitude.std()) if len(magnitude) else 0.0
-
-
-def is_sufficient_motion(acceleration_std_mps2: float, threshold_mps2: float = LOW_MOTION_STD_MPS2) -> bool:
-    """The rule itself, on a window's |a| std (m/s²) already computed: moving enough when it is ≥ the threshold."""
-    return acceleration_std_mps2 >= threshold_mps2
-
-
-def has_sufficient_motion(acceleration_mps2: np.ndarray, threshold_mps2: float = LOW_MOTION_STD_MPS2) -> bool:
-    """Whether a window moves enough to be matched (|a| std ≥ the threshold)."""
-    return is_sufficient_motion(acceleration_magnitude_std(acceleration_mps2), threshold_mps2)
+MOTION_WINDOW_SAMPLES = 500
+"""5 s at 100 Hz of measured grid points: the span the motion hint judges (not the encoders' 450-sample input)."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +24,7 @@ class MotionStatus:
     """What the app hears: whether the last window moved enough, and by how much.
 
     Attributes:
-        sufficient: False means "ask the rider to move the phone".
+        sufficient: False means "ask the rider to move the phone" (the still-phone rule holds).
         acceleration_std_mps2: std of |a| over the window, m/s².
         window_end_utc_ns: UTC ns of the window's last sample.
     """
@@ -67,8 +46,8 @@ class MotionMonitor:
         self,
         on_change: Callable[[MotionStatus], None] | None = None,
         *,
-        threshold_mps2: float = LOW_MOTION_STD_MPS2,
-        window_samples: int = WINDOW_SAMPLES,
+        threshold_mps2: float = STILL_PHONE_STD_MPS2,
+        window_samples: int = MOTION_WINDOW_SAMPLES,
         every_samples: int = 10,
     ) -> None:
         self.on_change = on_change
@@ -87,7 +66,7 @@ class MotionMonitor:
             return None
         self._since_check = 0
         spread = float(np.std(np.fromiter(self._magnitudes, float)))
-        status = MotionStatus(spread >= self.threshold_mps2, spread, int(series.utc_ns()[-1]))
+        status = MotionStatus(not is_still_phone(spread, self.threshold_mps2), spread, int(series.utc_ns()[-1]))
         changed = self.status is None or status.sufficient != self.status.sufficient
         self.status = status
         if changed:

@@ -1,6 +1,6 @@
 """``python -m phone_sdk replay``: replay a recording as a live phone would stream it.
 
-Reads a recording CSV (DESIGN.md's ``imu/<device>.csv``) or a TyRex folder, signs a grant for
+Reads a recording CSV (``imu/<device>.csv``, docs/contracts.md) or a TyRex folder, signs a grant for
 the given ride and vehicle with the ride key the booking's ticket names, and pushes the samples through a :class:`PhoneSender` paced in real
 time (or ``--speed`` times faster). The recording's clock is moved to now: its first sample is
 stamped as received at the moment the replay starts, so the grant (which starts now) covers it.
@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from phone_sdk.checks import ImuInputError
+from shared_proto.imu.checks import ImuInputError
 from phone_sdk.consent import FIELD_NAMES, ConsentError, DeviceKey, InvalidVehicleKeyError
-from phone_sdk.filters import DEFAULT_CUTOFF_HZ
-from phone_sdk.grid import SAMPLE_PERIOD_NS
-from phone_sdk.recording import (
+from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS
+from shared_proto.imu.recording import (
     AndroidRecording,
     CoreMotionRecording,
     RecordingFormatError,

@@ -1,11 +1,14 @@
 """``PhoneSender``: the rider's phone on Zenoh (the thin adapter around the pure core).
 
-It owns one Zenoh session. On start it signs a grant for the one vehicle the rider chose (with
+It owns one Zenoh session, opened by :meth:`PhoneSender.start` (or :meth:`PhoneSender.create`, or
+entering ``with``), never by constructing it. On start it signs a grant for the one vehicle the rider chose (with
 the booking's ride ticket inside), puts it sealed to that vehicle on ``grant/{grant_id}`` and
 serves it from a queryable there; declares the liveliness token ``alive/{grant_id}``; answers the
 vehicle's sealed ClockProbes on ``clock/{grant_id}``; and delivers fresh, verified MatchResults from
-``match/{grant_id}`` to the app. Pushed motion samples go
-through :class:`phone_sdk.pipeline.ImuPipeline`, are cut into batches, sealed and put on
+``match/{grant_id}`` to the app as :class:`~phone_sdk.match_notice.MatchNotice` values, and fresh, verified show
+requests from ``show/{grant_id}`` as :class:`~phone_sdk.show.ShowPrompt` values (at most one every
+``show_min_interval_s``). Pushed motion samples go
+through :class:`shared_proto.imu.pipeline.ImuPipeline`, are cut into batches, sealed and put on
 ``imu/{grant_id}``; the last ``history_s`` of sealed batches is served by a queryable on that
 key, so a vehicle that arrives late (or reconnects) still gets a full window.
 """
@@ -19,14 +22,23 @@ from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeAlias
 
 import numpy as np
 import zenoh
+from rendezvous.v1 import booking_pb2, common_pb2
+from shared_proto.batch import BATCH_SAMPLES, Batcher
+from shared_proto.contract import MAX_MESSAGE_BYTES
+from shared_proto.grant_id import GrantId
+from shared_proto.imu.checks import MAX_CHUNK_SAMPLES, ChunkError, ImuInputError
+from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
+from shared_proto.imu.grid import UniformImuSeries
+from shared_proto.imu.pipeline import ImuPipeline, PipelineOptions
+from shared_proto.keys import check_id, clock_key, grant_key, imu_key, match_key, phone_alive_key, show_key
+from shared_proto.sealing import BatchSealer
+from shared_proto.zenoh_config import config_of
 
-from phone_sdk.batch import BATCH_SAMPLES, Batcher
-from phone_sdk.checks import MAX_CHUNK_SAMPLES, ChunkError, ImuInputError
 from phone_sdk.consent import (
-    BatchSealer,
     ConsentError,
     DeviceKey,
     Grant,
@@ -40,16 +52,33 @@ from phone_sdk.consent import (
     parse_ticket,
     parse_vehicle_key,
 )
-from phone_sdk.filters import DEFAULT_CUTOFF_HZ
-from phone_sdk.grid import UniformImuSeries
+from phone_sdk.match_notice import MatchNotice
 from phone_sdk.motion import MotionMonitor, MotionStatus
-from phone_sdk.pipeline import ImuPipeline, PipelineOptions
-from phone_sdk.zenoh_config import session_config
-from rendezvous.v1 import booking_pb2, common_pb2, match_pb2
-from shared_proto.contract import MAX_MESSAGE_BYTES
-from shared_proto.keys import check_id, clock_key, grant_key, imu_key, match_key, phone_alive_key
+from phone_sdk.show import DEFAULT_MIN_PROMPT_INTERVAL_S, ShowPrompt, ShowRejectReason, ShowRequestGate, ShowRequestRejected
 
 LOGGER = logging.getLogger("phone_sdk.sender")
+
+MatchCallback: TypeAlias = Callable[[MatchNotice], None]
+"""``on_match(notice)``: gets each :class:`MatchNotice` that the granted vehicle signed for this grant, fresher
+than the last one delivered. Called on a Zenoh thread: return quickly; an exception it raises is logged and
+never stops the sender."""
+
+ShowCallback: TypeAlias = Callable[[ShowPrompt], None]
+"""``on_show_request(prompt)``: gets each :class:`ShowPrompt` the granted vehicle asked for, verified and fresh, at most
+one every ``show_min_interval_s``: show ``prompt.text`` and pulse haptics and the screen at ``prompt.beat_utc_ns``.
+Called on a Zenoh thread: return quickly (schedule the beats); an exception it raises is logged and never stops
+the sender."""
+
+MotionCallback: TypeAlias = Callable[[MotionStatus], None]
+"""``on_motion(status)``: called on the thread that pushes samples whenever the last 5 s change between enough
+and too little motion (``status.sufficient`` False: ask the rider to move the phone). An exception it
+raises is logged and never stops the stream."""
+
+UtcClock: TypeAlias = Callable[[], int]
+"""``now_utc_ns()``: the phone's UTC clock, integer nanoseconds (its wall clock, ``time.time_ns``)."""
+
+PROMPTS_KEPT = 32
+"""Prompts shown that :meth:`PhoneSender.prompts` keeps (the latest)."""
 
 MAX_BUFFERED_SAMPLES = 100
 """Samples held before the pipeline runs regardless (1 s at 100 Hz): bounds latency if the
@@ -94,9 +123,13 @@ class PhoneSenderOptions:
         lease_ms: Zenoh link lease: a vanished peer is noticed within about this long.
         history_s: how much of the sealed stream the history queryable serves.
         batch_samples: samples per ImuBatch (20 = 200 ms, docs/protocol.md).
-        on_match: called with each MatchResult that the granted vehicle signed for this grant.
-        on_motion: called when the last 5 s change between enough and too little motion.
-        now_utc_ns: the phone's UTC clock (its wall clock).
+        on_match: a :data:`MatchCallback`, called with each :class:`MatchNotice` that the granted vehicle
+            signed for this grant.
+        on_motion: a :data:`MotionCallback`, called when the last 5 s change between enough and too little motion.
+        on_show_request: a :data:`ShowCallback`, called with each :class:`ShowPrompt` to show the rider.
+        show_min_interval_s: the rider is prompted at most once in this many seconds (requests in between are
+            counted ``too_frequent``).
+        now_utc_ns: a :data:`UtcClock`, the phone's UTC clock (its wall clock).
     """
 
     ride_id: str
@@ -115,9 +148,11 @@ class PhoneSenderOptions:
     lease_ms: int = 2000
     history_s: float = 10.0
     batch_samples: int = BATCH_SAMPLES
-    on_match: Callable[[match_pb2.MatchResult], None] | None = None
-    on_motion: Callable[[MotionStatus], None] | None = None
-    now_utc_ns: Callable[[], int] = time.time_ns
+    on_match: MatchCallback | None = None
+    on_motion: MotionCallback | None = None
+    on_show_request: ShowCallback | None = None
+    show_min_interval_s: float = DEFAULT_MIN_PROMPT_INTERVAL_S
+    now_utc_ns: UtcClock = time.time_ns
 
     def __post_init__(self) -> None:
         check_id(self.ride_id, "ride id")
@@ -126,70 +161,105 @@ class PhoneSenderOptions:
         parse_fields(self.fields)
         if self.history_s < 0 or self.batch_samples < 1 or self.lease_ms < 100:
             raise ValueError("history_s >= 0, batch_samples >= 1 and lease_ms >= 100 are required")
+        if not self.show_min_interval_s >= 0:
+            raise ValueError("show_min_interval_s >= 0 is required")
 
     def zenoh_config(self) -> zenoh.Config:
         """The session's config: the file's (if any) with the settings of ../shared/notes/zenoh.md."""
-        return session_config(
-            mode=self.mode,
-            listen=self.listen_endpoints,
-            connect=self.connect_endpoints,
-            lease_ms=self.lease_ms,
-            multicast_scouting=self.multicast_scouting,
-            config_file=self.zenoh_config_file,
-        )
+        return config_of(self)
 
 
 @dataclass
 class SenderStats:
-    """What the sender did, for the app and for benchmarks."""
+    """What the sender did, for the app and for benchmarks.
+
+    ``show_rejections`` counts the show requests not prompted by :class:`ShowRejectReason` (``rejections``
+    holds the rest, by name); :attr:`PhoneSender.rejections` shows both, these as ``show_<reason>``.
+    """
 
     batches_sent: int = 0
     payload_bytes_sent: int = 0
     history_replies: int = 0
     clock_replies: int = 0
     matches_delivered: int = 0
+    prompts_shown: int = 0
     last_sequence_sent: int | None = None
     rejections: Counter = field(default_factory=Counter)
+    show_rejections: Counter = field(default_factory=Counter)
 
 
 class PhoneSender:
-    """The rider's phone end. Use as a context manager, or call :meth:`close`.
+    """The rider's phone end: ``with PhoneSender.create(options) as sender:`` (or ``with PhoneSender(options)``).
 
-    Thread-safe: samples may be pushed from one app thread while Zenoh's threads serve queries
-    and deliver results.
+    Constructing opens nothing; :meth:`start` (which :meth:`create` and entering ``with`` call) signs the
+    grant, opens the Zenoh session and publishes the grant; :meth:`close` (leaving ``with``) sends what is
+    pending and closes the session. Thread-safe: samples may be pushed from one app thread while Zenoh's
+    threads serve queries and deliver results.
     """
 
     def __init__(self, options: PhoneSenderOptions) -> None:
         self.options = options
         self.device_key = options.device_key
-        now = options.now_utc_ns()
-        self.grant: Grant = create_grant(
-            self.device_key,
-            options.ride_id,
-            options.vehicle_key,
-            options.ticket,
-            fields=options.fields,
-            validity_minutes=options.validity_minutes,
-            now_utc_ns=now,
-        )
         self.stats = SenderStats()
         self.pipeline = ImuPipeline(PipelineOptions(cutoff_hz=options.cutoff_hz, boot_utc_ns=options.boot_utc_ns))
         self.motion = MotionMonitor(options.on_motion)
-        self._batcher = Batcher(
-            self.grant.not_before_utc_ns, self.grant.fields, options.batch_samples, self.grant.not_after_utc_ns
-        )
-        self._sealer = BatchSealer(self.grant)
-        self._results = MatchResultGate(self.grant)
+        self.grant: Grant | None = None
+        self.imu_key: str | None = None
+        self.grant_key: str | None = None
+        self.clock_key: str | None = None
         self._history: deque[tuple[int, int, bytes]] = deque()  # (sequence, first sample utc, sealed bytes)
-        self._consent_message = self.grant.consent_message()
+        self._prompts: deque[ShowPrompt] = deque(maxlen=PROMPTS_KEPT)
         self._revocation: bytes | None = None
         self._lock = threading.RLock()
+        self._started = False
         self._closed = False
         self._revoked = False
         self._buffer: list[tuple] = []
         self._buffer_kind: tuple | None = None
         self._buffered = 0
         self._drain_at_since_boot_ns: float | None = None
+
+    @classmethod
+    def create(cls, options: PhoneSenderOptions) -> PhoneSender:
+        """A started sender: ``PhoneSender(options).start()``."""
+        return cls(options).start()
+
+    def start(self) -> PhoneSender:
+        """Sign the grant (valid from now), open the Zenoh session, declare the phone's keys and publish the
+        grant sealed to the vehicle; returns the sender. A no-op once started.
+
+        Raises:
+            RuntimeError: the sender was closed.
+            ConsentError, InvalidVehicleKeyError: the grant cannot be made (an expired ticket, ...).
+            zenoh.ZError: the session cannot be opened (a bad endpoint or config file).
+        """
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the PhoneSender is closed: make a new one")
+            if self._started:
+                return self
+            self._open()
+            self._started = True
+        return self
+
+    def _open(self) -> None:
+        options = self.options
+        self.grant = create_grant(
+            self.device_key,
+            options.ride_id,
+            options.vehicle_key,
+            options.ticket,
+            fields=options.fields,
+            validity_minutes=options.validity_minutes,
+            now_utc_ns=options.now_utc_ns(),
+        )
+        self._batcher = Batcher(
+            self.grant.not_before_utc_ns, self.grant.fields, options.batch_samples, self.grant.not_after_utc_ns
+        )
+        self._sealer = BatchSealer(self.grant.batch_key, self.grant.ride_id, self.grant.grant_id)
+        self._results = MatchResultGate(self.grant)
+        self._show_gate = ShowRequestGate(self.grant, int(round(options.show_min_interval_s * 1e9)))
+        self._consent_message = self.grant.consent_message()
         ride, grant_id = options.ride_id, self.grant.grant_id
         self.imu_key = imu_key(ride, grant_id)
         self.grant_key = grant_key(ride, grant_id)
@@ -202,6 +272,7 @@ class PhoneSender:
                 session.declare_queryable(self.imu_key, self._on_history_query),
                 session.declare_queryable(self.clock_key, self._on_clock_query),
                 session.declare_subscriber(match_key(ride, grant_id), self._on_match_sample),
+                session.declare_subscriber(show_key(ride, grant_id), self._on_show_sample),
                 session.liveliness().declare_token(phone_alive_key(ride, grant_id)),
             ]
             self._imu_publisher = session.declare_publisher(
@@ -215,15 +286,19 @@ class PhoneSender:
 
     # -- lifecycle ----------------------------------------------------------------------------
     def __enter__(self) -> PhoneSender:
-        return self
+        return self.start()
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
 
     def close(self) -> None:
-        """Send what is pending, undeclare everything and close the session (idempotent, < 1 s)."""
+        """Send what is pending, undeclare everything and close the session (idempotent, < 1 s; a sender
+        never started just closes)."""
         with self._lock:
             if self._closed:
+                return
+            if not self._started:
+                self._closed = True
                 return
             try:
                 self._drain()
@@ -239,6 +314,16 @@ class PhoneSender:
         self._session.close()
 
     @property
+    def started(self) -> bool:
+        """Whether :meth:`start` has run (the session is open until :meth:`close`)."""
+        return self._started
+
+    @property
+    def grant_id(self) -> GrantId | None:
+        """This sender's grant id (None before :meth:`start`)."""
+        return None if self.grant is None else GrantId(self.grant.grant_id)
+
+    @property
     def closed(self) -> bool:
         """Whether :meth:`close` has run."""
         return self._closed
@@ -248,10 +333,18 @@ class PhoneSender:
         """Everything rejected so far, by reason: input samples and messages from the network.
 
         ``before_grant`` and ``after_grant_expiry`` count grid samples not sent because they lie
-        outside the grant's validity.
+        outside the grant's validity; ``show_<reason>`` the show requests not prompted (``stats.show_rejections``).
         """
-        outside = Counter({"before_grant": self._batcher.early_samples, "after_grant_expiry": self._batcher.expired_samples})
-        return self.pipeline.rejections + self.stats.rejections + outside
+        batcher = self._batcher if self._started else None
+        outside = Counter({"before_grant": batcher.early_samples, "after_grant_expiry": batcher.expired_samples} if batcher else {})
+        shows = Counter({f"show_{reason.value}": count for reason, count in self.stats.show_rejections.items()})
+        return self.pipeline.rejections + self.stats.rejections + outside + shows
+
+    def prompts(self) -> tuple[ShowPrompt, ...]:
+        """The show prompts handed to the app so far (the latest :data:`PROMPTS_KEPT`), oldest first: each with the
+        request's ``nonce`` and ``shown_utc_ns``, when the SDK handed it to the app."""
+        with self._lock:
+            return tuple(self._prompts)
 
     # -- the app's side -----------------------------------------------------------------------
     def push_core_motion(
@@ -368,6 +461,8 @@ class PhoneSender:
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError("the PhoneSender is closed")
+        if not self._started:
+            raise RuntimeError("the PhoneSender is not started: call start(), use PhoneSender.create(options) or `with`")
 
     def _send_runs(self, runs: list[UniformImuSeries]) -> int:
         sent = 0
@@ -401,6 +496,8 @@ class PhoneSender:
     # -- Zenoh callbacks (Zenoh's threads: never block, never raise) -----------------------------
     def wait_for_subscriber(self, timeout_s: float) -> bool:
         """Block until something subscribes to this grant's batches (or the timeout); True if so."""
+        if not self._started:
+            raise RuntimeError("the PhoneSender is not started: call start(), use PhoneSender.create(options) or `with`")
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self._imu_publisher.matching_status.matching:
@@ -455,13 +552,36 @@ class PhoneSender:
             return
         try:
             with self._lock:
-                result = self._results.accept(sample.payload.to_bytes())
+                notice = MatchNotice.from_result(self._results.accept(sample.payload.to_bytes()))
         except MatchResultError as error:
             self.stats.rejections[f"match_{error}"] += 1
             return
         self.stats.matches_delivered += 1
         if self.options.on_match is not None:
             try:
-                self.options.on_match(result)
+                self.options.on_match(notice)
             except Exception:  # noqa: BLE001 - an app callback's failure must not kill Zenoh's thread
                 LOGGER.exception("on_match callback raised")
+
+    def _on_show_sample(self, sample: zenoh.Sample) -> None:
+        payload = sample.payload
+        with self._lock:
+            if self._revoked:
+                self.stats.show_rejections[ShowRejectReason.REVOKED] += 1
+                return
+            if len(payload) > MAX_MESSAGE_BYTES:
+                self.stats.show_rejections[ShowRejectReason.MALFORMED] += 1
+                return
+            try:
+                prompt = self._show_gate.accept(payload.to_bytes(), self.options.now_utc_ns())
+            except ShowRequestRejected as rejected:
+                self.stats.show_rejections[rejected.reason] += 1
+                LOGGER.debug("show request refused: %s", rejected)
+                return
+            self._prompts.append(prompt)
+            self.stats.prompts_shown += 1
+        if self.options.on_show_request is not None:
+            try:
+                self.options.on_show_request(prompt)
+            except Exception:  # noqa: BLE001 - an app callback's failure must not kill Zenoh's thread
+                LOGGER.exception("on_show_request callback raised")

@@ -15,6 +15,7 @@ GRANT_CONTEXT = b"rendezvous/v1/grant"
 REVOCATION_CONTEXT = b"rendezvous/v1/revocation"
 MATCH_CONTEXT = b"rendezvous/v1/match"
 TICKET_CONTEXT = b"rendezvous/v1/ticket"
+SHOW_CONTEXT = b"rendezvous/v1/show"
 
 # Kinds of message sealed under a grant's batch key (``rendezvous.v1.Sealed``): the kind is bound into
 # the associated data, so a sealed revocation never opens as a clock reply, nor a probe as a reply.
@@ -22,7 +23,8 @@ SEAL_REVOCATION = b"rendezvous/v1/sealed/revocation"
 SEAL_CLOCK_PROBE = b"rendezvous/v1/sealed/clock-probe"
 SEAL_CLOCK_REPLY = b"rendezvous/v1/sealed/clock-reply"
 SEAL_MATCH = b"rendezvous/v1/sealed/match"
-SEAL_KINDS = frozenset({SEAL_REVOCATION, SEAL_CLOCK_PROBE, SEAL_CLOCK_REPLY, SEAL_MATCH})
+SEAL_SHOW = b"rendezvous/v1/sealed/show"
+SEAL_KINDS = frozenset({SEAL_REVOCATION, SEAL_CLOCK_PROBE, SEAL_CLOCK_REPLY, SEAL_MATCH, SEAL_SHOW})
 
 BATCH_KEY_BYTES = 32
 GRANT_ID_BYTES = 16
@@ -31,6 +33,7 @@ ED25519_KEY_BYTES = 32
 X25519_KEY_BYTES = 32
 CHALLENGE_BYTES = 16
 TAG_BYTES = 16
+SHOW_NONCE_BYTES = 16
 
 # An ImuBatch is padded (its ``padding`` field) to the smallest of these serialised sizes that holds
 # it, so that an observer sees a few sizes, not one that follows the rider's motion. 264 holds every
@@ -44,6 +47,14 @@ MAX_MESSAGE_BYTES = 64 * 1024
 CLOCK_TOLERANCE_NS = 5_000_000_000
 # Longest validity a grant may ask for ("minutes, not hours").
 MAX_GRANT_VALIDITY_NS = 30 * 60 * 1_000_000_000
+
+# Show requests (docs/protocol.md, "Show requests"): a gesture is 1 to MAX_SHOW_BEATS beats within
+# MAX_SHOW_SPAN_MS of its start; its first beat lies at most MAX_SHOW_LEAD_NS after the phone received it
+# (beyond the clock tolerance), and its deadline at most MAX_SHOW_WINDOW_NS after its start.
+MAX_SHOW_BEATS = 8
+MAX_SHOW_SPAN_MS = 8_000
+MAX_SHOW_LEAD_NS = 10_000_000_000
+MAX_SHOW_WINDOW_NS = 20_000_000_000
 
 
 def _length_prefixed(*parts: bytes) -> bytes:

@@ -4,7 +4,8 @@ No ride id and no vehicle id ever appears in a key: a ride's keys live under its
 of SHA-256 over the ride id (``ride_tag``), which the booking hands to both sides out of band and an
 outsider cannot map back to a ride (ride ids are unguessable, at least 128 random bits). The vehicle's
 liveliness token names a *vehicle tag*, SHA-256 over ride id and vehicle id, so that tokens of one
-vehicle on two rides do not link, behind a ``v`` so that it never reads as a phone's grant id. Grant ids are 16 fresh random bytes per grant, in lowercase hex.
+vehicle on two rides do not link, behind a ``v`` so that it never reads as a phone's grant id. Grant ids are 16 fresh random bytes per grant
+(:class:`shared_proto.grant_id.GrantId`), in lowercase hex.
 
 Every id placed in a key must be a non-empty chunk of ``[A-Za-z0-9_-]``: no ``/``, no wildcard,
 so a peer cannot widen a key by choosing its id.
@@ -16,8 +17,10 @@ import hashlib
 import re
 import struct
 
+from shared_proto.grant_id import GrantId, InvalidGrantIdError
+
 PREFIX = "rendezvous/v1/ride"
-KINDS = frozenset({"grant", "imu", "match", "clock", "alive"})
+KINDS = frozenset({"grant", "imu", "match", "show", "clock", "alive"})
 TAG_HEX_CHARS = 32
 
 _ID_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,128}")
@@ -34,11 +37,12 @@ def check_id(value: str, what: str = "id") -> str:
     return value
 
 
-def grant_id_hex(grant_id: bytes) -> str:
-    """The key form of a 16-byte grant id."""
-    if len(grant_id) != 16:
-        raise InvalidKeyIdError(f"grant id must be 16 bytes, got {len(grant_id)}")
-    return grant_id.hex()
+def grant_id_hex(grant_id: GrantId | bytes) -> str:
+    """The key form of a grant id (a :class:`GrantId` or its 16 bytes); :class:`InvalidKeyIdError` otherwise."""
+    try:
+        return GrantId.of(grant_id).hex()
+    except InvalidGrantIdError as error:
+        raise InvalidKeyIdError(str(error)) from error
 
 
 def _tag(label: bytes, *parts: str) -> str:
@@ -63,27 +67,32 @@ def _ride(ride_id: str) -> str:
     return f"{PREFIX}/{ride_tag(ride_id)}"
 
 
-def grant_key(ride_id: str, grant_id: bytes) -> str:
+def grant_key(ride_id: str, grant_id: GrantId | bytes) -> str:
     """Where a ConsentMessage (sealed grant or revocation) for one grant is published and served."""
     return f"{_ride(ride_id)}/grant/{grant_id_hex(grant_id)}"
 
 
-def imu_key(ride_id: str, grant_id: bytes) -> str:
+def imu_key(ride_id: str, grant_id: GrantId | bytes) -> str:
     """Where the SealedBatch stream of one grant is published (and its history served)."""
     return f"{_ride(ride_id)}/imu/{grant_id_hex(grant_id)}"
 
 
-def match_key(ride_id: str, grant_id: bytes) -> str:
+def match_key(ride_id: str, grant_id: GrantId | bytes) -> str:
     """Where the vehicle puts the sealed SignedMatchResults for one grant."""
     return f"{_ride(ride_id)}/match/{grant_id_hex(grant_id)}"
 
 
-def clock_key(ride_id: str, grant_id: bytes) -> str:
+def show_key(ride_id: str, grant_id: GrantId | bytes) -> str:
+    """Where the vehicle puts the sealed SignedShowRequests for one grant (the phone subscribes)."""
+    return f"{_ride(ride_id)}/show/{grant_id_hex(grant_id)}"
+
+
+def clock_key(ride_id: str, grant_id: GrantId | bytes) -> str:
     """The phone's queryable that answers sealed ClockProbes for one grant."""
     return f"{_ride(ride_id)}/clock/{grant_id_hex(grant_id)}"
 
 
-def phone_alive_key(ride_id: str, grant_id: bytes) -> str:
+def phone_alive_key(ride_id: str, grant_id: GrantId | bytes) -> str:
     """The liveliness token of the phone of one grant."""
     return f"{_ride(ride_id)}/alive/{grant_id_hex(grant_id)}"
 
@@ -95,7 +104,7 @@ def vehicle_alive_key(ride_id: str, vehicle_id: str) -> str:
 
 
 def ride_wildcard(ride_id: str, kind: str) -> str:
-    """All keys of one kind (``grant``, ``imu``, ``match``, ``clock``, ``alive``) on a ride."""
+    """All keys of one kind (``grant``, ``imu``, ``match``, ``show``, ``clock``, ``alive``) on a ride."""
     if kind not in KINDS:
         raise InvalidKeyIdError(f"unknown key kind {kind!r}")
     return f"{_ride(ride_id)}/{kind}/*"

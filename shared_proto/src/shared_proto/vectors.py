@@ -6,8 +6,8 @@ holds the byte layouts of :mod:`shared_proto.contract` and the key chunks of :mo
 for fixed inputs (bytes as hex, sizes as integers).
 
 Vectors nest as the protocol nests them (a SignedGrant's ``grant`` is ``consent_grant.bin``, ...), and
-three are seals of others (:data:`SEALED`): the grant sealed to the vehicle with HPKE, the revocation and
-a match result sealed under the grant's batch key. Sealing is randomised (nonce, HPKE's ephemeral key),
+four are seals of others (:data:`SEALED`): the grant sealed to the vehicle with HPKE, the revocation, a
+match result and a show request sealed under the grant's batch key. Sealing is randomised (nonce, HPKE's ephemeral key),
 so their bytes are committed data made once: a phone SDK in another language must *open* them with
 the published test secrets below and find the plaintext vector's bytes.
 
@@ -63,6 +63,8 @@ _NESTED = (
     ("signed_grant", "grant", "consent_grant"),
     ("signed_revocation", "revocation", "revocation"),
     ("signed_match_result", "result", "match_result"),
+    ("show_request", "gesture", "gesture"),
+    ("signed_show_request", "request", "show_request"),
 )
 
 
@@ -137,6 +139,7 @@ SIGNED = (
     SignedVector("signed_grant", "grant", contract.GRANT_CONTEXT, RIDER_ED25519_PRIVATE),
     SignedVector("signed_revocation", "revocation", contract.REVOCATION_CONTEXT, RIDER_ED25519_PRIVATE),
     SignedVector("signed_match_result", "result", contract.MATCH_CONTEXT, VEHICLE_ED25519_PRIVATE),
+    SignedVector("signed_show_request", "request", contract.SHOW_CONTEXT, VEHICLE_ED25519_PRIVATE),
 )
 
 # (vector, field): the field holds the public half of a published seed.
@@ -157,6 +160,7 @@ SEALED = (
     SealedVector("consent_message_grant", "signed_grant", None, "sealed_grant"),
     SealedVector("consent_message_revocation", "signed_revocation", contract.SEAL_REVOCATION, "sealed_revocation"),
     SealedVector("sealed", "signed_match_result", contract.SEAL_MATCH, None),
+    SealedVector("sealed_show_request", "signed_show_request", contract.SEAL_SHOW, None),
 )
 
 
@@ -207,10 +211,10 @@ def contract_layouts() -> dict[str, str | int]:
         "batch_associated_data(ride-7Qx2, 000102..0f, 42)": contract.batch_associated_data(RIDE_ID, GRANT_ID, 42).hex(),
         "grant_seal_info(ride-7Qx2, 000102..0f)": contract.grant_seal_info(RIDE_ID, GRANT_ID).hex(),
     }
-    for name in ("SEAL_REVOCATION", "SEAL_CLOCK_PROBE", "SEAL_CLOCK_REPLY", "SEAL_MATCH"):
+    for name in ("SEAL_REVOCATION", "SEAL_CLOCK_PROBE", "SEAL_CLOCK_REPLY", "SEAL_MATCH", "SEAL_SHOW"):
         data = contract.sealed_associated_data(getattr(contract, name), RIDE_ID, GRANT_ID)
         layouts[f"sealed_associated_data({name}, ride-7Qx2, 000102..0f)"] = data.hex()
-    for name in ("GRANT_CONTEXT", "REVOCATION_CONTEXT", "MATCH_CONTEXT", "TICKET_CONTEXT"):
+    for name in ("GRANT_CONTEXT", "REVOCATION_CONTEXT", "MATCH_CONTEXT", "TICKET_CONTEXT", "SHOW_CONTEXT"):
         layouts[f"signing_input({name}, 0a0b0c)"] = contract.signing_input(getattr(contract, name), b"\x0a\x0b\x0c").hex()
     for size in PADDED_SIZES_SHOWN:
         layouts[f"padded_batch_bytes({size})"] = contract.padded_batch_bytes(size)
@@ -297,7 +301,8 @@ def resign(vectors_dir: Path = VECTORS_DIR) -> None:
     for name, field, seed in _PUBLIC_KEYS:
         setattr(messages[name], field, ed25519_public(seed))
     order = ("booking_public_key", "ride_ticket", "signed_ride_ticket", "vehicle_public_key", "consent_grant", "signed_grant",
-             "revocation", "signed_revocation", "match_result", "signed_match_result")
+             "revocation", "signed_revocation", "match_result", "signed_match_result", "gesture", "show_request",
+             "signed_show_request")
     signed_by_name = {signed.name: signed for signed in SIGNED}
     for name in order:
         for outer, field, inner in _NESTED:

@@ -25,17 +25,25 @@ _sym_db = _symbol_database.Default()
 from rendezvous.v1 import common_pb2 as rendezvous_dot_v1_dot_common__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x19rendezvous/v1/match.proto\x12\rrendezvous.v1\x1a\x1arendezvous/v1/common.proto\"\x80\x02\n\x0bMatchResult\x12\x0f\n\x07ride_id\x18\x01 \x01(\t\x12\x12\n\nvehicle_id\x18\x02 \x01(\t\x12\x10\n\x08grant_id\x18\x03 \x01(\x0c\x12)\n\x08\x64\x65\x63ision\x18\x04 \x01(\x0e\x32\x17.rendezvous.v1.Decision\x12\x10\n\x08track_id\x18\x05 \x01(\x03\x12\x1f\n\x03\x62ox\x18\x06 \x01(\x0b\x32\x12.rendezvous.v1.Box\x12\x12\n\nconfidence\x18\x07 \x01(\x02\x12\x1b\n\x13window_start_utc_ns\x18\x08 \x01(\x03\x12\x19\n\x11window_end_utc_ns\x18\t \x01(\x03\x12\x10\n\x08sequence\x18\n \x01(\x04\"6\n\x11SignedMatchResult\x12\x0e\n\x06result\x18\x01 \x01(\x0c\x12\x11\n\tsignature\x18\x02 \x01(\x0c*\x8c\x01\n\x08\x44\x65\x63ision\x12\x18\n\x14\x44\x45\x43ISION_UNSPECIFIED\x10\x00\x12\x12\n\x0e\x44\x45\x43ISION_MATCH\x10\x01\x12\x16\n\x12\x44\x45\x43ISION_UNCERTAIN\x10\x02\x12 \n\x1c\x44\x45\x43ISION_INSUFFICIENT_MOTION\x10\x03\x12\x18\n\x14\x44\x45\x43ISION_NOT_VISIBLE\x10\x04\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x19rendezvous/v1/match.proto\x12\rrendezvous.v1\x1a\x1arendezvous/v1/common.proto\"\x80\x02\n\x0bMatchResult\x12\x0f\n\x07ride_id\x18\x01 \x01(\t\x12\x12\n\nvehicle_id\x18\x02 \x01(\t\x12\x10\n\x08grant_id\x18\x03 \x01(\x0c\x12)\n\x08\x64\x65\x63ision\x18\x04 \x01(\x0e\x32\x17.rendezvous.v1.Decision\x12\x10\n\x08track_id\x18\x05 \x01(\x03\x12\x1f\n\x03\x62ox\x18\x06 \x01(\x0b\x32\x12.rendezvous.v1.Box\x12\x12\n\nconfidence\x18\x07 \x01(\x02\x12\x1b\n\x13window_start_utc_ns\x18\x08 \x01(\x03\x12\x19\n\x11window_end_utc_ns\x18\t \x01(\x03\x12\x10\n\x08sequence\x18\n \x01(\x04\"6\n\x11SignedMatchResult\x12\x0e\n\x06result\x18\x01 \x01(\x0c\x12\x11\n\tsignature\x18\x02 \x01(\x0c\"L\n\x07Gesture\x12(\n\x04kind\x18\x01 \x01(\x0e\x32\x1a.rendezvous.v1.GestureKind\x12\x17\n\x0f\x62\x65\x61t_offsets_ms\x18\x02 \x03(\r\"\xbd\x01\n\x0bShowRequest\x12\x0f\n\x07ride_id\x18\x01 \x01(\t\x12\x12\n\nvehicle_id\x18\x02 \x01(\t\x12\x10\n\x08grant_id\x18\x03 \x01(\x0c\x12\r\n\x05nonce\x18\x04 \x01(\x0c\x12\'\n\x07gesture\x18\x05 \x01(\x0b\x32\x16.rendezvous.v1.Gesture\x12\x14\n\x0cstart_utc_ns\x18\x06 \x01(\x03\x12\x17\n\x0f\x64\x65\x61\x64line_utc_ns\x18\x07 \x01(\x03\x12\x10\n\x08sequence\x18\x08 \x01(\x04\"7\n\x11SignedShowRequest\x12\x0f\n\x07request\x18\x01 \x01(\x0c\x12\x11\n\tsignature\x18\x02 \x01(\x0c*\x8c\x01\n\x08\x44\x65\x63ision\x12\x18\n\x14\x44\x45\x43ISION_UNSPECIFIED\x10\x00\x12\x12\n\x0e\x44\x45\x43ISION_MATCH\x10\x01\x12\x16\n\x12\x44\x45\x43ISION_UNCERTAIN\x10\x02\x12 \n\x1c\x44\x45\x43ISION_INSUFFICIENT_MOTION\x10\x03\x12\x18\n\x14\x44\x45\x43ISION_NOT_VISIBLE\x10\x04*[\n\x0bGestureKind\x12\x1c\n\x18GESTURE_KIND_UNSPECIFIED\x10\x00\x12\x16\n\x12GESTURE_KIND_RAISE\x10\x01\x12\x16\n\x12GESTURE_KIND_SHAKE\x10\x02\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'rendezvous.v1.match_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_DECISION']._serialized_start=388
-  _globals['_DECISION']._serialized_end=528
+  _globals['_DECISION']._serialized_start=715
+  _globals['_DECISION']._serialized_end=855
+  _globals['_GESTUREKIND']._serialized_start=857
+  _globals['_GESTUREKIND']._serialized_end=948
   _globals['_MATCHRESULT']._serialized_start=73
   _globals['_MATCHRESULT']._serialized_end=329
   _globals['_SIGNEDMATCHRESULT']._serialized_start=331
   _globals['_SIGNEDMATCHRESULT']._serialized_end=385
+  _globals['_GESTURE']._serialized_start=387
+  _globals['_GESTURE']._serialized_end=463
+  _globals['_SHOWREQUEST']._serialized_start=466
+  _globals['_SHOWREQUEST']._serialized_end=655
+  _globals['_SIGNEDSHOWREQUEST']._serialized_start=657
+  _globals['_SIGNEDSHOWREQUEST']._serialized_end=712
 # @@protoc_insertion_point(module_scope)

@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from phone_sdk.grid import SAMPLE_PERIOD_NS, GridOptions, GridResampler, UniformImuSeries, concatenate
-from phone_sdk.samples import ImuSamples
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS, GridOptions, GridResampler, UniformImuSeries, concatenate
+from shared_proto.imu.samples import ImuSamples
 
 T0 = 1_796_000_000_003_000_000  # deliberately not on the grid
 

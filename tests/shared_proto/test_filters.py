@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from phone_sdk.filters import DEFAULT_CUTOFF_HZ, Biquad, LowPassFilter
-from phone_sdk.grid import UniformImuSeries
+from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ, Biquad, LowPassFilter
+from shared_proto.imu.grid import UniformImuSeries
 
 
 def _series(values: np.ndarray, gap: np.ndarray | None = None, start: int = 0) -> UniformImuSeries:

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from phone_sdk.checks import (
+from shared_proto.imu.checks import (
     MAX_CHUNK_SAMPLES,
     ChunkError,
     LikelyUnitsError,

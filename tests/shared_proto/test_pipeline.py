@@ -1,19 +1,21 @@
+import os
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from phone_sdk.batch import ACCELERATION_SCALE_MPS2, Batcher, decode_batch
-from phone_sdk.checks import ClockError, LikelyUnitsError
-from phone_sdk.consent import BatchSealer, open_sealed_batch
-from phone_sdk.grid import SAMPLE_PERIOD_NS, concatenate
-from phone_sdk.pipeline import ImuPipeline, PipelineOptions, join_runs, process_csv, process_recording
-from phone_sdk.recording import read_recording_csv, read_tyrex_ios, real_recordings, write_recording_csv
-from phone_sdk.samples import STANDARD_GRAVITY_MPS2
+from shared_proto.batch import ACCELERATION_SCALE_MPS2, Batcher, decode_batch
+from shared_proto.imu.checks import ClockError, LikelyUnitsError
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS, concatenate
+from shared_proto.imu.pipeline import ImuPipeline, PipelineOptions, join_runs, process_csv, process_recording
+from shared_proto.imu.recording import read_recording_csv, read_tyrex_ios, real_recordings, write_recording_csv
+from shared_proto.imu.samples import STANDARD_GRAVITY_MPS2
 from shared_proto.contract import PADDED_BATCH_BYTES
+from shared_proto.grant_id import GrantId
+from shared_proto.sealing import BatchSealer, open_sealed_batch
 
 from .conftest import SWINGING, TEXTING
-from .wire import batch_key, booked_grant
 
 BOOT_UTC = 1_796_000_000_000_000_000
 
@@ -87,7 +89,7 @@ def test_unit_and_clock_mistakes_are_typed_errors():
 
 
 @pytest.mark.parametrize("name", ["Guillaume_iPhone5_NoDist_AR", "Guillaume_iPhone5_NoDist_Swinging", "Guillaume_iPhone5_NoDist_Texting", "Guillaume_Nexus5_NoDist_Texting"])
-def test_every_real_recording_goes_through_the_whole_pipeline(real_imu_dir, name, vehicle):
+def test_every_real_recording_goes_through_the_whole_pipeline(real_imu_dir, name):
     recording = real_recordings(real_imu_dir)[name]
     series = process_recording(recording, boot_utc_ns=BOOT_UTC if "iPhone" in name else None)
     duration_s = len(series) / 100
@@ -97,10 +99,9 @@ def test_every_real_recording_goes_through_the_whole_pipeline(real_imu_dir, name
     spread = np.linalg.norm(series.acceleration_mps2, axis=1).std()
     assert 0.05 < spread < 10  # hand-held motion: well above the 0.02 m/s² "insufficient" line
     # On through batching, sealing, opening and decoding: the vehicle gets the series back.
-    grant = booked_grant(vehicle, "ride-real", now_utc_ns=series.start_utc_ns)
-    batcher, sealer = Batcher(grant.not_before_utc_ns, grant.fields), BatchSealer(grant)
+    key = os.urandom(32)
+    batcher, sealer = Batcher(series.start_utc_ns), BatchSealer(key, "ride-real", GrantId.generate())
     sealed = [sealer.seal(batch).SerializeToString() for batch in batcher.push(series) + batcher.flush()]
-    key = batch_key(vehicle, grant)
     opened = [open_sealed_batch(payload, key, "ride-real") for payload in sealed]
     assert {batch.ByteSize() for batch in opened} <= set(PADDED_BATCH_BYTES)
     decoded = [decode_batch(batch) for batch in opened]

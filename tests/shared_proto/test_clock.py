@@ -2,7 +2,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from phone_sdk.clock import BootClockEstimator, ClockOptions
+from shared_proto.imu.clock import BootClockEstimator, ClockOptions
 
 EPOCH = 1_796_000_000_000_000_000
 PERIOD = 10_000_000

@@ -1,7 +1,7 @@
-"""File adapters: the recording CSV of DESIGN.md (read and write) and the raw TyRex recordings.
+"""File adapters: the recording CSV of docs/contracts.md (read and write) and the raw TyRex recordings.
 
 Readers return the platform's own units and signs (:class:`CoreMotionRecording`,
-:class:`AndroidRecording`); :mod:`phone_sdk.pipeline` converts them. Nothing here filters,
+:class:`AndroidRecording`); :mod:`shared_proto.imu.pipeline` converts them. Nothing here filters,
 resamples or maps clocks.
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phone_sdk.samples import gravity_g_from_attitude
+from shared_proto.imu.samples import gravity_g_from_attitude
 
 REQUIRED_COLUMNS = (
     "timestamp",
@@ -89,7 +89,7 @@ def _parse_float(text: str) -> float:
 
 
 def read_recording_csv(path: str | Path) -> CoreMotionRecording:
-    """Read ``imu/<device>.csv`` (DESIGN.md, "Recording folder").
+    """Read ``imu/<device>.csv`` (docs/contracts.md, "Recording folder").
 
     Rows with the wrong number of fields or an unparsable time are skipped and counted in
     ``malformed_rows``; unparsable sensor values become NaN (the pipeline rejects and counts
@@ -153,7 +153,7 @@ def write_recording_csv(
     gravity_g: np.ndarray | None = None,
     attitude_wxyz: np.ndarray | None = None,
 ) -> Path:
-    """Write ``imu/<device>.csv`` in DESIGN.md's format (Core Motion's units and sign).
+    """Write ``imu/<device>.csv`` in the format of docs/contracts.md (Core Motion's units and sign).
 
     Args:
         path: file to write (parent folders are created).
@@ -161,7 +161,7 @@ def write_recording_csv(
         received_utc_ns: int64 [N], wall clock when the app got each sample.
         user_acceleration_g: [N, 3], Core Motion ``userAcceleration`` in g — the NEGATIVE of the
             physical acceleration divided by 9.80665 (see
-            :func:`phone_sdk.samples.physical_acceleration_to_core_motion_g`).
+            :func:`shared_proto.imu.samples.physical_acceleration_to_core_motion_g`).
         rotation_rate_radps: [N, 3], rad/s.
         gravity_g: optional [N, 3], g.
         attitude_wxyz: optional [N, 4], quaternion.

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from phone_sdk.samples import (
+from shared_proto.imu.samples import (
     STANDARD_GRAVITY_MPS2,
     FixedBootClock,
     ImuSamples,

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from google.protobuf.message import DecodeError
 
-from phone_sdk.grid import UniformImuSeries, concatenate
+from shared_proto.imu.grid import UniformImuSeries, concatenate
 from rendezvous.v1 import common_pb2, imu_pb2
 
 ACCELERATION = common_pb2.IMU_FIELD_ACCELERATION

@@ -5,7 +5,7 @@ import pytest
 import zenoh
 from shared_proto.contract import MAX_MESSAGE_BYTES
 
-from phone_sdk.zenoh_config import MAX_ZENOH_MESSAGE_BYTES, session_config
+from shared_proto.zenoh_config import MAX_ZENOH_MESSAGE_BYTES, session_config
 
 
 def _get(config, key: str):

@@ -31,7 +31,7 @@ class FixedBootClock:
     """A boot-to-UTC mapping known in advance: UTC = ``boot_utc_ns`` + since-boot time.
 
     For recordings that carry no wall clock (the TyRex files) and for tests; a live phone uses
-    :class:`phone_sdk.clock.BootClockEstimator`.
+    :class:`shared_proto.imu.clock.BootClockEstimator`.
     """
 
     boot_utc_ns: int

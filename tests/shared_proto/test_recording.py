@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from phone_sdk.recording import (
+from shared_proto.imu.recording import (
     RecordingFormatError,
     read_recording_csv,
     read_tyrex_android,

@@ -3,7 +3,8 @@
 It applies what ../shared/notes/zenoh.md measured on these machines: no multicast scouting (explicit
 endpoints), a 2 s link lease so a vanished peer is noticed within about 2 s (default 10 s), and a 1 s
 open timeout, without which ``close()`` can wait 10 s on a half-open link (eclipse-zenoh/zenoh#2675).
-The vehicle SDK imports it from here, as it imports the phone SDK's batch codec.
+Both SDKs' options carry the same six session fields (:class:`SessionOptions`) and build their config with
+:func:`config_of`.
 
 Two limits guard memory against a hostile peer. Zenoh reassembles a message sent in fragments up to
 ``transport/link/rx/max_message_size`` bytes (1 GiB by default), so one put can make the receiving process
@@ -18,6 +19,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Protocol
 
 import zenoh
 
@@ -72,6 +74,24 @@ def session_config(
     config.insert_json5("transport/unicast/open_timeout", "1000")
     _limit_message_size(config, int(max_message_bytes))
     return config
+
+
+class SessionOptions(Protocol):
+    """The session fields of ``PhoneSenderOptions`` and ``VehicleReceiverOptions`` (see :func:`session_config`)."""
+
+    mode: str | None
+    connect_endpoints: tuple[str, ...]
+    listen_endpoints: tuple[str, ...]
+    zenoh_config_file: Path | None
+    multicast_scouting: bool
+    lease_ms: int
+
+
+def config_of(options: SessionOptions) -> zenoh.Config:
+    """:func:`session_config` of an SDK's options."""
+    return session_config(mode=options.mode, listen=options.listen_endpoints, connect=options.connect_endpoints,
+                          lease_ms=options.lease_ms, multicast_scouting=options.multicast_scouting,
+                          config_file=options.zenoh_config_file)
 
 
 def _limit_message_size(config: zenoh.Config, max_message_bytes: int) -> None:

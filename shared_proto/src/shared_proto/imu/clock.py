@@ -65,7 +65,7 @@ class _Line:
 
 
 class BootClockEstimator:
-    """Streaming boot-to-UTC estimator; implements :class:`phone_sdk.samples.BootToUtc`.
+    """Streaming boot-to-UTC estimator; implements :class:`shared_proto.imu.samples.BootToUtc`.
 
     Feed it every sample's pair with :meth:`update`, which returns the UTC of each sample as
     the estimate stood when that sample arrived (causal: the result does not depend on how

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from phone_sdk.samples import ImuSamples
+from shared_proto.imu.samples import ImuSamples
 
 SAMPLE_PERIOD_NS = 10_000_000
 """The protocol's grid period: 10 ms, 100 Hz."""

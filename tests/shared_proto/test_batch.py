@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from phone_sdk.batch import (
+from shared_proto.batch import (
     ACCELERATION,
     ACCELERATION_SCALE_MPS2,
     ROTATION_RATE_SCALE_RADPS,
@@ -11,7 +11,7 @@ from phone_sdk.batch import (
     encode_batch,
     sequence_of,
 )
-from phone_sdk.grid import SAMPLE_PERIOD_NS, UniformImuSeries
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS, UniformImuSeries
 from shared_proto.vectors import load
 
 NOT_BEFORE = 1_796_000_000_004_000_000

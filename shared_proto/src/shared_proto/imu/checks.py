@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phone_sdk.samples import STANDARD_GRAVITY_MPS2
+from shared_proto.imu.samples import STANDARD_GRAVITY_MPS2
 
 MAX_ACCELERATION_MPS2 = 16 * STANDARD_GRAVITY_MPS2
 """Phone accelerometers saturate at ±8 g or ±16 g: anything beyond 16 g is not a measurement."""

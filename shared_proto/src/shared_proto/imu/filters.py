@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phone_sdk.grid import SAMPLE_PERIOD_NS, UniformImuSeries
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS, UniformImuSeries
 
 DEFAULT_CUTOFF_HZ = 8.0
 """Default cut-off, Hz: above it the real recordings' spectra are at their noise floor (docs)."""

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from phone_sdk.checks import ChunkError, ClockError, RawChunk, SampleChecker, as_chunk
-from phone_sdk.clock import BootClockEstimator, ClockOptions
-from phone_sdk.filters import DEFAULT_CUTOFF_HZ, LowPassFilter
-from phone_sdk.grid import GridOptions, GridResampler, UniformImuSeries, concatenate
-from phone_sdk.recording import AndroidRecording, CoreMotionRecording, read_recording_csv
-from phone_sdk.samples import (
+from shared_proto.imu.checks import ChunkError, ClockError, RawChunk, SampleChecker, as_chunk
+from shared_proto.imu.clock import BootClockEstimator, ClockOptions
+from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ, LowPassFilter
+from shared_proto.imu.grid import GridOptions, GridResampler, UniformImuSeries, concatenate
+from shared_proto.imu.recording import AndroidRecording, CoreMotionRecording, read_recording_csv
+from shared_proto.imu.samples import (
     FixedBootClock,
     ImuSamples,
     core_motion_user_acceleration_to_mps2,
@@ -117,7 +117,7 @@ class ImuPipeline:
         return self.push_chunk(as_chunk(elapsed_realtime_ns, linear_acceleration_mps2, gyroscope_radps, received_utc_ns))
 
     def push_chunk(self, chunk: RawChunk) -> list[UniformImuSeries]:
-        """Push samples already in SI units and physical sign (see :func:`phone_sdk.checks.as_chunk`)."""
+        """Push samples already in SI units and physical sign (see :func:`shared_proto.imu.checks.as_chunk`)."""
         if chunk.received_utc_ns is None and self.options.boot_utc_ns is None:
             raise ClockError("samples carry no receipt time and PipelineOptions.boot_utc_ns is not set")
         accepted = self.checker.accept(chunk)
