@@ -146,3 +146,77 @@ def test_rows_are_summed_by_owner_whatever_their_order():
         np.testing.assert_allclose(sums[index], values[owner == track].sum(axis=0, dtype=np.float64), rtol=1e-12)
     present, sums = sums_by_owner(values[:0], owner[:0])
     assert present.shape == (0,) and sums.shape == (0, 3, 2)
+
+
+def test_card_rules_are_short_ids_and_an_older_cards_sentences_read_as_them(tiny_models):
+    from vehicle_sdk.encoders import ALL_STEPS_DISTANCE, CARD_NAME, RULE_TEXT, VISUAL_REDUCTION, rule_id
+    from vehicle_sdk.normalisation import RULE_TEXT as NORMALISATION_TEXT
+    from vehicle_sdk.normalisation import normalisation_rule_id
+
+    assert all(len(known) <= 20 and known.endswith("/1") for known in [*RULE_TEXT, *NORMALISATION_TEXT])
+    path = tiny_models / CARD_NAME
+    card = json.loads(path.read_text())
+    assert card["matching"]["distance"] == ALL_STEPS_DISTANCE  # what a card holds now: the id
+    card["matching"]["distance"] = RULE_TEXT[IN_VIEW_DISTANCE]  # an older card: the sentence
+    card["matching"]["visual_reduction"] = RULE_TEXT[VISUAL_REDUCTION]
+    card["normalisation"]["rule"] = NORMALISATION_TEXT[card["normalisation"]["rule"]]
+    path.write_text(json.dumps(card))
+    encoders = Encoders.load(tiny_models)
+    assert encoders.in_view_distance and rule_id(card["matching"]["distance"]) == IN_VIEW_DISTANCE
+    assert encoders.scales.rule == normalisation_rule_id(card["normalisation"]["rule"])
+    with pytest.raises(ValueError):
+        normalisation_rule_id("divide by something")
+
+
+def _sum_graph_bytes(weights):
+    """flow @ w_f + shoulders @ w_s + box @ w_b: the shape of the trained visual encoder's sum, linear."""
+    from onnx import TensorProto, helper
+
+    graph = helper.make_graph(
+        [helper.make_node("MatMul", ["flow", "wf"], ["f"]), helper.make_node("MatMul", ["shoulders", "ws"], ["s"]),
+         helper.make_node("MatMul", ["box_size", "wb"], ["b"]), helper.make_node("Mul", ["s", "half"], ["s2"]),
+         helper.make_node("Add", ["f", "s2"], ["fs"]), helper.make_node("Add", ["fs", "b"], ["embedding"])],
+        "visual_encoder",
+        [helper.make_tensor_value_info("flow", TensorProto.FLOAT, ["batch", "steps", 2]),
+         helper.make_tensor_value_info("shoulders", TensorProto.FLOAT, ["batch", "steps", 4]),
+         helper.make_tensor_value_info("box_size", TensorProto.FLOAT, ["batch", "steps", 2])],
+        [helper.make_tensor_value_info("embedding", TensorProto.FLOAT, ["batch", "steps", 3])],
+        [numpy_helper.from_array(weights[0], "wf"), numpy_helper.from_array(weights[1], "ws"),
+         numpy_helper.from_array(weights[2], "wb"), numpy_helper.from_array(np.float32(0.5), "half")])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    return model.SerializeToString()
+
+
+def test_the_visual_graph_splits_into_its_flow_and_body_parts():
+    import onnxruntime as ort
+
+    from vehicle_sdk.encoder_graphs import split_visual_encoder
+
+    rng = np.random.default_rng(3)
+    weights = [rng.normal(size=(n, 3)).astype(np.float32) for n in (2, 4, 2)]
+    flow_graph, body_graph = split_visual_encoder(_sum_graph_bytes(weights))
+    flow, shoulders, box = (rng.normal(size=(2, 5, n)).astype(np.float32) for n in (2, 4, 2))
+    flow_part = ort.InferenceSession(flow_graph).run(None, {"flow": flow})[0]
+    body_part = ort.InferenceSession(body_graph).run(None, {"shoulders": shoulders[:1], "box_size": box[:1]})[0]
+    np.testing.assert_allclose(flow_part, flow @ weights[0], rtol=1e-5)
+    np.testing.assert_allclose(body_part[0], 0.5 * shoulders[0] @ weights[1] + box[0] @ weights[2], rtol=1e-5)
+
+
+def test_a_visual_graph_that_mixes_its_inputs_is_run_whole(tiny_models):
+    from vehicle_sdk.encoder_graphs import GraphSplitError, split_visual_encoder
+
+    with pytest.raises(GraphSplitError):
+        split_visual_encoder((tiny_models / "visual_encoder.onnx").read_bytes())
+    assert not Encoders.load(tiny_models).sessions.split
+
+
+def test_every_phone_of_a_window_gets_the_distances_it_would_get_alone(tiny_models):
+    encoders = Encoders.load(tiny_models)
+    rng = np.random.default_rng(4)
+    tracks = [_track(1, 2, rng), _track(2, 3, rng)]
+    imu = {name: rng.normal(size=(450, 6)).astype(np.float32) for name in ("a", "b", "c")}
+    together = encoders.distances_by_phone(imu, tracks)
+    for name, samples in imu.items():
+        assert together[name] == pytest.approx(encoders.distances(samples, tracks), rel=1e-6)
+    assert encoders.distances_by_phone({}, tracks) == {}

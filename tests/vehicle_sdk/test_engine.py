@@ -5,14 +5,14 @@ from vehicle_sdk.encoders import Encoders, read_card
 from vehicle_sdk.engine import (
     EngineOptions,
     MatchEngine,
-    box_at,
     read_calibration,
     replay,
     write_calibration,
 )
-from vehicle_sdk.features import PerceptionLogBuilder, TrackWindow
+from vehicle_sdk.features import PerceptionLogBuilder, TrackWindow, box_at
 from vehicle_sdk.imu_window import ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions
+from vehicle_sdk.window import WindowSpec
 
 
 class TableEncoders:
@@ -111,7 +111,8 @@ def test_options_come_from_the_card_and_the_calibration_beside_it(tiny_models):
     write_calibration(tiny_models, EvidenceOptions(margin_temperature=0.5, absent_distance=2.0), {})
     options = EngineOptions.for_models(Encoders.load(tiny_models))
     assert options.calibrated and options.evidence.absent_distance == 2.0
-    assert options.min_track_frames == read_card(tiny_models)["window"]["min_track_frames"]
+    assert options.window == WindowSpec.from_card(read_card(tiny_models))
+    assert options.window.min_track_frames == read_card(tiny_models)["window"]["min_track_frames"]
 
 
 def test_engine_runs_on_the_onnx_encoders(tiny_models):
@@ -201,3 +202,23 @@ def test_a_calibration_of_another_evidence_model_is_ignored_and_a_foreign_file_r
     path.write_text('{"format": "something-else/1"}')
     with pytest.raises(ValueError):
         read_calibration(tiny_models)
+
+
+def test_a_window_embeds_its_tracks_once_for_every_phone(tiny_models):
+    from vehicle_sdk.features import WindowStep
+
+    encoders = Encoders.load(tiny_models)
+    calls = []
+    embed = encoders.embed_tracks
+    encoders.embed_tracks = lambda tracks: calls.append(len(tracks)) or embed(tracks)
+    rng = np.random.default_rng(0)
+    tracks = [TrackWindow(0, i, rng.normal(size=(2, 150, 2)).astype(np.float32), np.full((150, 2), 50, np.float32),
+                          rng.normal(size=(150, 4)).astype(np.float32), np.ones(150, bool), np.arange(2)) for i in (1, 2)]
+    step = WindowStep(PerceptionLogBuilder((64, 48)).build(), 0, 149, 0, 1, tracks)
+    imu = {"a": _imu(), "b": _imu(scale=2.0), "c": None}
+    decided = MatchEngine(encoders, OPTIONS).decide_window(step, imu)
+    assert calls == [2]
+    assert decided["c"].result.distances == {}
+    for device in ("a", "b"):
+        alone = MatchEngine(encoders, OPTIONS).decide(device, 0, tracks, imu[device]).result.distances
+        assert decided[device].result.distances == pytest.approx(alone, rel=1e-6)

@@ -78,7 +78,7 @@ def test_the_engine_takes_the_window_and_calibration_of_the_ensemble_card(ensemb
         "format": CALIBRATION_FORMAT, "model_files_sha256": card["files"]["sha256"],
         "evidence": {"match_probability": 0.77}}))
     options = EngineOptions.for_models(load_models(ensemble_folder))
-    assert options.window_frames == card["window"]["frames"] and options.calibrated
+    assert options.window.frames == card["window"]["frames"] and options.calibrated
     assert options.evidence.match_probability == 0.77
 
 

@@ -2,7 +2,7 @@ import json
 
 from vehicle_sdk.evaluate_command import NOT_IN_VIEW, Truth, score_folder, seconds_to_first_match
 from vehicle_sdk.matching import Decision
-from vehicle_sdk.results import WindowResult
+from vehicle_sdk.results_file import WindowResult
 
 
 def _truth(tmp_path, document):
@@ -46,3 +46,23 @@ def test_scores_and_time_to_first_correct_match(tmp_path):
     assert score.match_decisions == 1 and score.correct_match_decisions == 1
     assert score.carrier_absent_windows == 1 and score.false_matches_when_absent == 1
     assert seconds_to_first_match(results, truth, fps=30.0)["phone0"] == (169 - 0 + 1) / 30.0
+
+
+def test_a_folder_tracked_by_bytetrack_gets_its_carrier_by_overlap(tmp_path):
+    import numpy as np
+    from vehicle_sdk.features import FeatureOptions, PerceptionLog, write_feature_cache
+    from vehicle_sdk.perception.recording import Scene, write_mot_detections, write_scene
+    from vehicle_sdk.perception.types import Detections
+
+    write_scene(tmp_path, Scene(30.0, 200, 100))
+    (tmp_path / "truth.json").write_text(json.dumps({"carriers": {"phone0": 3}}))
+    recorded = {f: Detections.from_xywh([[20, 10, 30, 60], [120, 10, 30, 60]], [0.9, 0.9], [3, 4]) for f in range(10)}
+    write_mot_detections(tmp_path / "detections.txt", recorded)
+    log = PerceptionLog(
+        frame_utc_ns=np.arange(10, dtype=np.int64), size_px=(100, 50),
+        track_frame=np.repeat(np.arange(10), 2), track_id=np.tile([8, 9], 10),
+        track_xyxy_px=np.tile(np.array([[60, 5, 75, 35], [10, 5, 25, 35]], np.float32), (10, 1)),
+        track_shoulders_px=np.zeros((20, 2, 3), np.float32),
+    )
+    write_feature_cache(tmp_path / "features.npz", log, FeatureOptions(), {"stages": {"tracker": "bytetrack"}})
+    assert Truth.read(tmp_path).spans == {"phone0": [(9, 0, 9)]}

@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from phone_sdk.grid import UniformImuSeries
+from shared_proto.imu.grid import UniformImuSeries
 
 from vehicle_sdk.imu_window import (
-    WINDOW_SAMPLES,
+    ENCODER_IMU_SAMPLES,
     ImuWindowError,
     imu_window,
     imu_window_of_series,
@@ -28,7 +28,7 @@ def test_a_five_second_window_has_450_samples_from_first_to_last_stamp():
     t1 = T0 + 149 * 1_000_000_000 // 30
     utc_ns, samples = _series()
     window = imu_window(utc_ns, samples, None, T0, t1)
-    assert window.samples.shape == (WINDOW_SAMPLES, 6) and window.samples.dtype == np.float32
+    assert window.samples.shape == (ENCODER_IMU_SAMPLES, 6) and window.samples.dtype == np.float32
     assert window.utc_ns[0] == T0 and window.utc_ns[-1] == t1
     assert not window.is_gap.any() and window.coverage == 1.0
     expected = np.stack([(window.utc_ns - T0) / 1e9 * (k + 1) + k for k in range(6)], axis=1)

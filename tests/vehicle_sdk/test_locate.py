@@ -7,7 +7,7 @@ import pytest
 
 from vehicle_sdk.__main__ import main
 from vehicle_sdk.engine import read_calibration
-from vehicle_sdk.results import read_results
+from vehicle_sdk.results_file import read_results
 
 pytestmark = pytest.mark.slow
 
@@ -83,3 +83,34 @@ def test_an_engine_reused_across_recordings_starts_each_from_no_evidence(scene, 
     log = read_feature_cache(scene / "features.npz").log
     first = locate(recording, log, engine)
     assert locate(recording, log, engine) == first
+
+
+def test_locate_replays_the_recorded_show_request_and_matches_the_person_who_answered(tmp_path, tiny_models):
+    """A standing scene whose rider answers the vehicle's request: the first window that ends once the answer
+    time is over is a match for the rider (the tiny encoders alone never match here); without requests.jsonl it
+    is not."""
+    from shared_proto.imu.pipeline import process_csv
+
+    from vehicle_sdk.show_answer import answer_end_utc_ns
+    from vehicle_sdk.show_requests_file import read_show_requests
+
+    scene = tmp_path / "standing"
+    subprocess.run([sys.executable, "-m", "training.sim", "scene", "--seed", "7", "--people", "3", "--seconds", "14",
+                    "--standing", "--rider-answer", "answers", "--out", str(scene)], check=True, capture_output=True)
+    (request,) = read_show_requests(scene)
+    carrier = json.loads((scene / "truth.json").read_text())["carriers"][request.device]
+    frames_utc_ns = [int(line.split(",")[1]) for line in (scene / "frames.csv").read_text().splitlines()[1:]]
+    end_utc_ns = answer_end_utc_ns(request.start_utc_ns, [b / 1000 for b in request.beats_ms])
+    assert process_csv(scene / "imu" / f"{request.device}.csv").end_utc_ns >= end_utc_ns
+    first_after = min(s for s in range(0, len(frames_utc_ns) - 149, 20) if frames_utc_ns[s + 149] >= end_utc_ns)
+
+    def rider_lines():
+        assert main(["locate", str(scene), "--models", str(tiny_models), "--out", str(tmp_path / "r.jsonl"),
+                     "--quiet"]) == 0
+        return {r.window_start_frame: r for r in read_results(tmp_path / "r.jsonl") if r.device == request.device}
+
+    answered = rider_lines()
+    assert answered[first_after].decision.value == "match" and answered[first_after].track_id == carrier
+    assert all(r.decision.value != "match" for start, r in answered.items() if start != first_after)
+    (scene / "requests.jsonl").unlink()
+    assert rider_lines()[first_after].decision.value != "match"

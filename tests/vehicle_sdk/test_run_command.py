@@ -8,7 +8,7 @@ import pytest
 from shared_proto.booking import BookingKey
 
 from vehicle_sdk.__main__ import main
-from vehicle_sdk.results import read_results
+from vehicle_sdk.results_file import read_results
 
 pytestmark = pytest.mark.slow
 
@@ -34,7 +34,8 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, si
         [sys.executable, "-m", "vehicle_sdk", "run", "--keys", str(keys), "--booking-key", booking_key,
          "--rides-file", str(rides), "--rides-poll-s", "0.2", "--listen", endpoint,
          "--recording", str(scene), "--align-to", device, "--models", str(tiny_models),
-         "--results-out", str(live_results), "--annotated-out", str(tmp_path / "live.mp4"), "--quiet"],
+         "--results-out", str(live_results), "--annotated-out", str(tmp_path / "live.mp4"), "--ask", "--ask-after-s", "0", "--ask-min-height-px", "0",
+         "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for line in vehicle.stdout:
         if '"listening"' in line:
@@ -53,6 +54,12 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, si
     decisions = [e for e in events if e["event"] == "decision"]
     assert decisions and all(e["published"] and isinstance(e["crossing"], bool) and isinstance(e["still_phone"], bool)
                              for e in decisions)
+    # --ask, at once: the first window with people in view and no match asks the phone for a gesture, and no
+    # other within the 10 s between two requests; the replayed phone does not answer.
+    asked = [e["asked"] for e in decisions if e["asked"] is not None]
+    assert len(asked) == 1 and asked[0]["because"] in ("no_match", "still_phone"), [e["decision"] for e in decisions]
+    assert set(asked[0]) == {"sequence", "beats_ms", "start_utc_ns", "because"} and 3 <= len(asked[0]["beats_ms"]) <= 4
+    assert all(e["answer"] is None or not e["answer"]["phone_followed"] for e in decisions)
     assert events[-1]["event"] == "done" and events[-1]["decisions"] == len(decisions)
     assert [e for e in events if e["event"] == "rides"] == [
         {"event": "rides", "followed": ["ride-live"], "unfollowed": [], "now": ["ride-live"],
@@ -63,16 +70,22 @@ def test_live_run_with_a_replayed_phone_matches_locate(tmp_path, tiny_models, si
     offline = {r.window_start_frame: r for r in read_results(tmp_path / "offline.jsonl") if r.device == device}
     live = read_results(live_results)
     assert [r.window_start_frame for r in live] == sorted(offline)
-    compared = 0
+    compared = boxes = 0
     for result in live:
         expected = offline[result.window_start_frame]
         if not expected.distances:
             continue  # the offline phone file starts after this window; live, the replay may cover it
         compared += 1
         assert result.distances.keys() == expected.distances.keys()
+        # Live, the phone's clock offset is estimated (within about a millisecond on a loaded machine), so its IMU
+        # window may be resampled a fraction of a sample away from the recorded one: distances agree to 0.2 %.
         for track, distance in expected.distances.items():
-            assert result.distances[track] == pytest.approx(distance, rel=1e-4, abs=1e-4)
-    assert compared >= 1
+            assert result.distances[track] == pytest.approx(distance, rel=2e-3, abs=1e-3)
+        if result.track_id == expected.track_id and expected.box_px is not None:
+            # Boxes are in the source's pixels live as offline (the recording's, not the front end's working size).
+            boxes += 1
+            assert result.box_px == pytest.approx(expected.box_px, abs=0.01)
+    assert compared >= 1 and boxes >= 1
 
 
 def test_run_needs_a_ride_or_a_rides_file(tmp_path, capsys) -> None:

@@ -3,7 +3,7 @@ import numpy as np
 
 from vehicle_sdk.matching import Decision
 from vehicle_sdk.perception.types import Detections
-from vehicle_sdk.results import WindowResult
+from vehicle_sdk.results_file import WindowResult
 from vehicle_sdk.visualize import (
     DECISION_COLOURS_BGR,
     AnnotatedVideoWriter,

@@ -61,6 +61,21 @@ def test_untracked_recorded_detections_go_through_bytetrack(tmp_path: Path, caps
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(("arguments", "tracker"), [(["--tracker", "botsort"], "botsort+features"),
+                                                   (["--tracker-camera-motion", "flow"], "bytetrack+flow")])
+def test_botsort_or_a_compensating_bytetrack_relinks_recorded_ids(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                                   arguments: list[str], tracker: str) -> None:
+    frames, boxes = moving_block_frames(8)
+    folder = tmp_path / "scene_c"
+    _write_recording(folder, frames)
+    write_mot_detections(folder / "detections.txt", {i: Detections(b[None], [0.9], [42]) for i, b in enumerate(boxes)})
+    extra = arguments if "--tracker" in arguments else ["--tracker", "bytetrack", *arguments]
+    assert main(["features", str(folder), "--window", "5", "--quiet", "--shoulders", "keep", *extra]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["tracker"] == tracker
+    assert set(read_feature_cache(folder / "features.npz").log.track_id.tolist()) == {0}
+
+
 def test_a_real_recording_without_detections_runs_the_sdks_own_models(tmp_path: Path, real_clip: Path) -> None:
     with VideoFileSource(real_clip) as source:
         frames = [f.image_bgr for f in source]
@@ -68,7 +83,8 @@ def test_a_real_recording_without_detections_runs_the_sdks_own_models(tmp_path: 
     _write_recording(folder, frames)
     assert main(["features", str(folder), "--window", "20", "--stride", "5", "--quiet"]) == 0
     cache = read_feature_cache(folder / "features.npz")
-    assert cache.meta["stages"] == {"detector": "ssdlite", "tracker": "bytetrack", "shoulders": "blazepose"}
+    assert cache.meta["stages"] == {"detector": "movenet", "tracker": "bytetrack", "shoulders": "blazepose",
+                                   "camera_motion": "none"}
     assert len(cache.windows) >= 2
     assert any((w.k != 0).any() and len(w.v) > 0 for w in cache.windows)
 

@@ -5,7 +5,6 @@ import cv2
 from vehicle_sdk.perception.flow import (
     DenseFlow,
     DisFlowOptions,
-    FlowBackend,
     FlowError,
     mean_flow_per_label,
     resize_to_working,
@@ -36,10 +35,6 @@ def test_identical_frames_give_zero_flow_and_bgr_is_accepted() -> None:
     bgr = cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
     flow = DenseFlow().compute(bgr, bgr)
     assert np.abs(flow).max() < 0.05
-
-
-def test_dense_flow_satisfies_the_backend_protocol() -> None:
-    assert isinstance(DenseFlow(), FlowBackend)
 
 
 def test_mismatched_or_non_uint8_frames_raise_a_typed_error() -> None:

@@ -91,3 +91,20 @@ def test_shift_by_flow_moves_boxes_and_found_shoulders_only() -> None:
 def test_rates_below_one_are_refused() -> None:
     with pytest.raises(ValueError):
         FrontEnd(RecordedDetector({}), RecordedTracks(), KeepShoulders(), FrontEndOptions(detect_every=0))
+
+
+class _SeeingTracker(RecordedTracks):
+    def __init__(self) -> None:
+        self.seen: list[tuple[tuple[int, ...], bool]] = []
+
+    def see(self, image_bgr: np.ndarray, flow: np.ndarray | None) -> None:
+        self.seen.append((image_bgr.shape, flow is not None))
+
+
+def test_a_tracker_that_sees_frames_gets_the_working_image_and_the_flow_before_each_update() -> None:
+    frames, boxes = moving_block_frames(4, size_px=(960, 540), start_xy=(300, 150), velocity_px=(4, 0))
+    tracker = _SeeingTracker()
+    with FrontEnd(RecordedDetector(_recorded(boxes)), tracker, KeepShoulders()) as front_end:
+        for i, image in enumerate(frames):
+            front_end.process(Frame(i, i, image))
+    assert tracker.seen == [((389, 691, 3), False)] + [((389, 691, 3), True)] * 3

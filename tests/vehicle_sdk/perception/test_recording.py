@@ -63,6 +63,19 @@ def test_detections_and_keypoints_round_trip_with_frame_bases_converted(tmp_path
     assert not recording.rejected_rows
 
 
+def test_untracked_rows_keep_their_own_shoulders_in_file_order(tmp_path: Path) -> None:
+    folder = _folder(tmp_path)
+    untracked = {
+        1: Detections.from_xywh([[1, 2, 10, 20], [30, 2, 8, 16], [50, 5, 5, 9]], [0.9, 0.6, 0.5], [-1, -1, -1])
+        .with_shoulders([[[3, 4, 0.8], [9, 4, 0.7]], [[31, 5, 0.6], [36, 5, 0.6]], [[0, 0, 0], [0, 0, 0]]]),
+    }
+    write_mot_detections(folder / "detections.txt", untracked)
+    write_keypoints(folder / "keypoints.csv", untracked)
+    found = Recording.open(folder).detections[1]
+    assert found.track_id.tolist() == [-1, -1, -1]
+    np.testing.assert_allclose(found.shoulders_px[:, 0, 0], [3, 31, 0])
+
+
 def test_malformed_rows_are_counted_and_the_rest_kept(tmp_path: Path) -> None:
     folder = _folder(tmp_path)
     (folder / "detections.txt").write_text(

@@ -1,7 +1,15 @@
 import numpy as np
 import pytest
 
-from vehicle_sdk.perception.trackers import ByteTracker, RecordedTracks, Tracker, create_tracker, needs_tracker
+from vehicle_sdk.perception.trackers import (
+    ByteTracker,
+    CameraMotionCompensation,
+    RecordedTracks,
+    SeesFrames,
+    Tracker,
+    create_tracker,
+    needs_tracker,
+)
 from vehicle_sdk.perception.types import Detections
 
 
@@ -43,3 +51,39 @@ def test_recorded_tracks_pass_through_and_untracked_rows_call_for_a_tracker() ->
     assert needs_tracker({0: found}) and not needs_tracker({0: found[:1]})
     with pytest.raises(ValueError):
         create_tracker("sort-of")
+
+
+def _shaken(frame: int) -> float:
+    """A person standing still while the camera jumps 30 px to the left at frame 10 (box x, px)."""
+    return 100.0 - (30.0 if frame >= 10 else 0.0)
+
+
+def _track_through_a_jump(name: str, camera_motion: str) -> set[int]:
+    tracker = create_tracker(name, camera_motion=camera_motion)
+    assert isinstance(tracker, SeesFrames)
+    texture = np.random.default_rng(3).integers(0, 255, (240, 320, 3), np.uint8)
+    texture = np.repeat(np.repeat(texture[::4, ::4], 4, axis=0), 4, axis=1)
+    ids: set[int] = set()
+    for frame in range(16):
+        image = np.roll(texture, -30 if frame >= 10 else 0, axis=1)
+        flow = None if frame == 0 else np.full((240, 320, 2), [-30.0 if frame == 10 else 0.0, 0.0], np.float32)
+        tracker.see(image, flow)
+        x = _shaken(frame)
+        tracks = tracker.update(Detections([[x, 100, x + 20, 160]], [0.9]))
+        ids.update(tracks.track_id.tolist())
+    return ids
+
+
+@pytest.mark.parametrize("name", ["bytetrack", "botsort"])
+def test_a_camera_jump_wider_than_the_box_splits_the_track_unless_the_motion_is_compensated(name: str) -> None:
+    assert len(_track_through_a_jump(name, "none")) == 2
+    for camera_motion in ("features", "flow", "flow-ring"):
+        assert len(_track_through_a_jump(name, camera_motion)) == 1, camera_motion
+
+
+def test_botsort_keeps_two_walkers_apart_and_unknown_camera_motion_is_refused() -> None:
+    tracker = create_tracker("botsort")
+    ids = [sorted(tracker.update(_two_walkers(frame)).track_id.tolist()) for frame in range(10)]
+    assert ids[-1] == ids[2] and len(ids[-1]) == 2
+    with pytest.raises(ValueError):
+        CameraMotionCompensation("gyro")

@@ -25,10 +25,12 @@ from shared_proto.contract import (
     signing_input,
 )
 
-from phone_sdk.batch import encode_batch, sequence_of
-from phone_sdk.grid import UniformImuSeries
+from shared_proto.batch import encode_batch, sequence_of
+from shared_proto.imu.grid import UniformImuSeries
 
 from vehicle_sdk.vehicle_keys import VehicleKeys
+
+from ...waiting import free_port, wait_until
 
 NOW_UTC_NS = 1_780_000_000_000_000_000
 SECOND_NS = 1_000_000_000
@@ -165,30 +167,9 @@ def wire():
     )
 
 
-def free_port() -> int:
-    """A loopback TCP port nobody listens on right now."""
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-def wait_until(predicate, timeout_s: float = 10.0, interval_s: float = 0.02) -> bool:
-    """Poll ``predicate`` until true or ``timeout_s`` passed; returns its last value (no timing asserted)."""
-    import time
-
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(interval_s)
-    return bool(predicate())
-
-
 def zenoh_peer_config(listen: str | None = None, connect: str | None = None):
     """The settings of ../shared/notes/zenoh.md for one test session."""
-    from phone_sdk.zenoh_config import session_config
+    from shared_proto.zenoh_config import session_config
 
     return session_config(listen=[listen] if listen else (), connect=[connect] if connect else ())
 

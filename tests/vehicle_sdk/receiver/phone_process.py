@@ -52,7 +52,7 @@ def main() -> int:
         connect_endpoints=(args.connect,),
         boot_utc_ns=BOOT_UTC_NS,
         now_utc_ns=now_utc_ns,
-        on_match=lambda result: print(f"match {result.decision}", flush=True),
+        on_match=lambda notice: print(f"match {notice.decision.value}", flush=True),
     )
     with PhoneSender(options) as sender, open(args.log, "a", encoding="utf-8") as log:
         print(f"grant {sender.grant.grant_id.hex()} {sender.grant.not_before_utc_ns}", flush=True)

@@ -4,7 +4,7 @@ and retention, looking into the buffers after each event."""
 import numpy as np
 import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
-from phone_sdk.batch import encode_batch, sequence_of
+from shared_proto.batch import encode_batch, sequence_of
 from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
 from rendezvous.v1 import clock_pb2, common_pb2, imu_pb2, match_pb2
 from shared_proto.booking import BookingKey

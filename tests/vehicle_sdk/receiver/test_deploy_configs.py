@@ -1,3 +1,4 @@
+from shared_proto.grant_id import GrantId
 """examples/deploy: a router (the Python wheel in router mode, its own process) with mTLS and the
 rendered ACL; each vehicle sees its own ride's keys and nothing of the others, and a client without a
 certificate cannot connect at all."""
@@ -104,7 +105,7 @@ def test_a_vehicle_sees_only_its_rides_keys(deployment, wire, net, vehicle, othe
     options = VehicleReceiverOptions(keys=vehicle, booking_keys=wire.BOOKING_KEYS, rides=("ride-A",),
                                      zenoh_config_file=clients["vehicle-7"])
     with VehicleReceiver(options) as receiver:
-        assert net.wait_until(lambda: receiver.grants("ride-A") == [grant_a.grant_id], DEADLINE_S), \
+        assert net.wait_until(lambda: receiver.grants("ride-A") == [GrantId(grant_a.grant_id)], DEADLINE_S), \
             "grant fetched through the router"
         # Vehicle-9 may not write into ride A either (from a second session of its own: a session's puts reach
         # its own subscribers locally): its junk never reaches vehicle-7, nothing is refused below.
@@ -143,7 +144,7 @@ def test_the_phone_sdk_streams_to_its_vehicle_through_the_tls_router(deployment,
                 seconds_since_boot = time.monotonic() - 0.2 + np.arange(1, 21) * 0.01
                 walking = np.sin(2 * np.pi * 1.9 * seconds_since_boot)[:, None] * np.array([0.1, 0.2, 0.15])
                 phone.push_core_motion(seconds_since_boot, walking, 2 * walking)
-            grant_id = phone.grant.grant_id
+            grant_id = GrantId.of(phone.grant.grant_id)
             assert net.wait_until(lambda: receiver.grants("ride-A") == [grant_id], DEADLINE_S), "grant through the router"
             # The phone's pipeline holds its newest samples back (filter, whole batches): most of the 2 s arrive.
             assert net.wait_until(lambda: len(receiver.core.buffered_samples("ride-A", grant_id)[0]) >= 150, DEADLINE_S)

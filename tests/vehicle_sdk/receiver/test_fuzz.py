@@ -38,9 +38,9 @@ import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 from cryptography.hazmat.primitives.ciphers.aead import ChaCha20Poly1305
 from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
-from phone_sdk.batch import ACCELERATION, ACCELERATION_SCALE_MPS2, MAX_BATCH_SAMPLES, decode_batch, encode_batch
+from shared_proto.batch import ACCELERATION, ACCELERATION_SCALE_MPS2, MAX_BATCH_SAMPLES, decode_batch, encode_batch
+from shared_proto.sealing import BatchSealer
 from phone_sdk.consent import (
-    BatchSealer,
     ConsentError,
     DeviceKey,
     Grant,
@@ -50,7 +50,7 @@ from phone_sdk.consent import (
     create_grant,
     create_revocation,
 )
-from phone_sdk.grid import UniformImuSeries
+from shared_proto.imu.grid import UniformImuSeries
 from rendezvous.v1 import booking_pb2, clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2
 from shared_proto import contract
 from shared_proto.booking import (
@@ -79,7 +79,7 @@ from vehicle_sdk.imu_window import ImuWindowError, imu_window
 from vehicle_sdk.receiver.clock_offset import ClockExchange, ClockExchangeError, ClockOffsetEstimator
 from vehicle_sdk.receiver.core import ClockProbeSent, CoreLimits, ReceiverCore, parse_key
 from vehicle_sdk.receiver.rejections import RejectionLog, RejectReason
-from vehicle_sdk.receiver.results import sign_match_result
+from vehicle_sdk.receiver.result_signing import sign_match_result
 from vehicle_sdk.vehicle_keys import VehicleKeyFileError, VehicleKeys
 
 RIDE = "ride-A"
@@ -269,7 +269,7 @@ class Rider:
         device = DeviceKey.from_private_bytes(rng.bytes(32))
         ticket = booking.issue(RIDE, device.public_bytes, vehicle.vehicle_id, now_utc_ns=NOW - SECOND)
         grant = create_grant(device, RIDE, vehicle.public_key, ticket, fields=fields, now_utc_ns=NOW)
-        return cls(device, grant, BatchSealer(grant))
+        return cls(device, grant, BatchSealer(grant.batch_key, grant.ride_id, grant.grant_id))
 
     @property
     def hex(self) -> str:

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
-from phone_sdk.batch import Batcher, decode_batch
+from shared_proto.batch import Batcher, decode_batch
 from phone_sdk.consent import DeviceKey
-from phone_sdk.pipeline import ImuPipeline, PipelineOptions
+from shared_proto.imu.pipeline import ImuPipeline, PipelineOptions
 from shared_proto.booking import BookingKey, ticket_to_text
 from shared_proto.keys import ride_wildcard
 
@@ -163,7 +163,7 @@ def test_phone_killed_and_restarted_mid_stream(tmp_path, net):
         assert _ask(vehicle, f"held {grant_2}", "held", lambda reply: reply["samples"] > 100, grant=grant_2)["samples"] > 100
         vehicle.send("result")
         # Two grants held (the killed phone's has not expired): each gets its result, the live phone reads its own.
-        second.expect(lambda line: line == "match 1")
+        second.expect(lambda line: line == "match match")
         second.popen.send_signal(signal.SIGTERM)
         assert second.popen.wait(timeout=DEADLINE_S) == 0
         # The final batch, flushed on close, may still be in flight: wait until it is held (a hang guard).

@@ -16,6 +16,7 @@ from shared_proto.contract import (
     SEAL_MATCH,
     signing_input,
 )
+from shared_proto.grant_id import GrantId
 from shared_proto.keys import (
     PREFIX,
     clock_key,
@@ -144,7 +145,7 @@ def phone_and_receiver(wire, vehicle, phone_session):
     receiver = VehicleReceiver(_options(
         wire, vehicle, endpoint, clock_probe_interval_s=0.2,
         limits=CoreLimits(retain_after_final_match_ns=500_000_000),
-        on_presence=lambda ride, grant_hex, present: presence.append((grant_hex, present)),
+        on_presence=lambda ride, grant_id, present: presence.append((grant_id.hex(), present)),
     ))
     yield phone, receiver, presence
     receiver.close()
@@ -228,14 +229,14 @@ def test_liveliness_and_revocation(phone_and_receiver, net):
     assert net.wait_until(lambda: receiver.phone_present(RIDE, grant.grant_id), DEADLINE_S)
     own = [present for grant_hex, present in presence if grant_hex == grant.hex]
     assert own[-3:] == [True, False, True]
-    assert receiver._worker.is_alive() and receiver.grants(RIDE) == [grant.grant_id]
+    assert receiver._worker.is_alive() and receiver.grants(RIDE) == [GrantId(grant.grant_id)]
     for token in strays:
         token.undeclare()
     assert net.wait_until(lambda: _held(receiver, grant) == 50, DEADLINE_S)
     # A revocation not sealed by the grant's phone changes nothing; the phone's own deletes everything.
     phone.session.put(grant_key(RIDE, grant.grant_id), grant.revocation(seal_key=bytes(32)))
     assert net.wait_until(lambda: receiver.rejection_counts().get("tampered") == 1, DEADLINE_S)
-    assert receiver.grants(RIDE) == [grant.grant_id]
+    assert receiver.grants(RIDE) == [GrantId(grant.grant_id)]
     phone.session.put(grant_key(RIDE, grant.grant_id), grant.revocation())
     assert net.wait_until(lambda: receiver.grants(RIDE) == [] and _held(receiver, grant) == 0, DEADLINE_S)
 
@@ -250,14 +251,17 @@ def test_a_silent_phone_delays_nothing(wire, net, vehicle, phone_session):
         honest.send(first)
     options = _options(wire, vehicle, endpoint, clock_probe_interval_s=0.2, query_timeout_s=20.0)
     with VehicleReceiver(options) as receiver:
-        # The silent phone's grant arrives by its put (the same path as a phone starting after the vehicle).
-        session.put(grant_key(RIDE, silent.grant.grant_id), silent.grant.consent_message)
+        # The silent phone's grant arrives by its put (the same path as a phone starting after the vehicle),
+        # once the receiver's subscription has reached the phone's session: a put before that goes nowhere.
+        grant_publisher = session.declare_publisher(grant_key(RIDE, silent.grant.grant_id))
+        assert net.wait_until(lambda: grant_publisher.matching_status.matching, DEADLINE_S)
+        grant_publisher.put(silent.grant.consent_message)
         started = time.monotonic()
         assert net.wait_until(_bounded(receiver, lambda: _held(receiver, honest.grant) == 50), DEADLINE_S)
         assert net.wait_until(_bounded(receiver, lambda: receiver.clock_offset(RIDE, honest.grant.grant_id) is not None),
                               DEADLINE_S)
         assert time.monotonic() - started < options.query_timeout_s, "waited on the silent phone's queries"
-        assert silent.grant.grant_id in receiver.grants(RIDE)
+        assert net.wait_until(lambda: GrantId(silent.grant.grant_id) in receiver.grants(RIDE), DEADLINE_S)
         assert net.wait_until(lambda: silent.clock_queries >= 1, DEADLINE_S)
         # One probe per grant in flight: while the silent phone holds its probe (until the probe's 1 s
         # timeout), none goes out to it again, while the honest phone is probed every 0.2 s.
@@ -266,6 +270,7 @@ def test_a_silent_phone_delays_nothing(wire, net, vehicle, phone_session):
         elapsed_s = time.monotonic() - since
         assert silent.clock_queries - silent_before <= elapsed_s / 1.0 + 1, (silent.clock_queries, elapsed_s)
         assert receiver.clock_offset(RIDE, silent.grant.grant_id) is None
+        grant_publisher.undeclare()
     silent.close()
     honest.close()
 
@@ -276,7 +281,7 @@ def test_deletions_survive_a_receiver_restart(wire, net, vehicle, phone_session,
     tombstones = tmp_path / "state" / "tombstones"
     options = _options(wire, vehicle, endpoint, tombstones_file=tombstones)
     with VehicleReceiver(options) as receiver:
-        assert net.wait_until(lambda: receiver.grants(RIDE) == [phone.grant.grant_id], DEADLINE_S)
+        assert net.wait_until(lambda: receiver.grants(RIDE) == [GrantId(phone.grant.grant_id)], DEADLINE_S)
         session.put(grant_key(RIDE, phone.grant.grant_id), phone.grant.revocation())
         assert net.wait_until(lambda: receiver.grants(RIDE) == [], DEADLINE_S)
     # The phone (or anyone who kept its bytes) still serves the grant: a restarted vehicle must not take it back.
@@ -291,7 +296,7 @@ def test_phone_presence_is_bounded_per_ride(wire, net, vehicle, phone_session):
     phone = HandPhone(session, _grant_now(wire, vehicle))
     with VehicleReceiver(_options(wire, vehicle, endpoint, max_presence_per_ride=3)) as receiver:
         assert net.wait_until(lambda: receiver.phone_present(RIDE, phone.grant.grant_id)
-                              and phone.grant.grant_id in receiver.grants(RIDE), DEADLINE_S)
+                              and GrantId(phone.grant.grant_id) in receiver.grants(RIDE), DEADLINE_S)
         strays = [session.liveliness().declare_token(phone_alive_key(RIDE, bytes([i]) * 16)) for i in range(1, 7)]
         assert net.wait_until(lambda: receiver.rejection_counts().get("too_many_peers", 0) >= 4, DEADLINE_S), \
             receiver.rejection_counts()

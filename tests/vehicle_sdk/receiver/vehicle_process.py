@@ -39,7 +39,7 @@ def main() -> int:
         rides=(args.ride,),
         listen_endpoints=(args.listen,),
         tombstones_file=args.tombstones,
-        on_presence=lambda ride, grant_hex, present: emit(event="presence", grant=grant_hex, present=present),
+        on_presence=lambda ride, grant_id, present: emit(event="presence", grant=grant_id.hex(), present=present),
     )
     with VehicleReceiver(options) as receiver:
         emit(event="ready")

@@ -5,7 +5,7 @@ every candidate track's visual window; the distances feed that phone's
 :class:`~vehicle_sdk.matching.SequentialEvidence`, which follows track identities across
 overlapping windows and says ``match``, ``uncertain`` or ``not_visible`` (the open-set rule: the
 rider may be out of view, so no pick is forced). A phone that barely moved gets
-``insufficient_motion`` by the one motion rule of ``phone_sdk.motion``; a still one among several
+``insufficient_motion`` by the one motion rule of ``shared_proto.imu.motion``; a still one among several
 candidates adds no evidence and is not named MATCH (the still-phone rule of
 :mod:`vehicle_sdk.matching.evidence`).
 
@@ -25,20 +25,18 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Mapping, Sequence
 
-import numpy as np
-from phone_sdk.motion import acceleration_magnitude_std, is_sufficient_motion
+from shared_proto.imu.motion import acceleration_magnitude_std, is_sufficient_motion
 
 from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.ensemble import EncoderEnsemble
-from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow
-from vehicle_sdk.imu_window import WINDOW_SAMPLES, ImuWindow
+from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow, WindowStep, window_step
+from vehicle_sdk.imu_window import ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence, WindowVerdict
-from vehicle_sdk.results import WindowResult
+from vehicle_sdk.results_file import WindowResult
+from vehicle_sdk.window import WindowSpec
 
 CALIBRATION_NAME = "matching.json"
 CALIBRATION_FORMAT = "rendezvous-matching/2"
-# Below this share of measured IMU samples a window says nothing about the phone (as in training).
-MIN_IMU_COVERAGE = 0.9
 
 
 @dataclass(frozen=True)
@@ -46,34 +44,19 @@ class EngineOptions:
     """Window and decision settings; :meth:`from_card` takes them from the model card.
 
     Attributes:
-        window_frames: T, frames per window.
-        stride_frames: frames between window starts.
-        min_track_frames: sightings a track needs in a window to be a candidate.
-        low_motion_std_mps2: below this std of |a| (m/s²) a window is ``insufficient_motion``.
-        min_imu_coverage: share of measured IMU samples a window needs to be matched.
+        window: the card's window (length, stride, candidates' sightings, IMU coverage, motion threshold).
         evidence: the sequential open-set decision's parameters.
         calibrated: whether ``evidence`` was fitted on validation data (else defaults).
     """
 
-    window_frames: int = 150
-    stride_frames: int = 20
-    min_track_frames: int = 30
-    low_motion_std_mps2: float = 0.02
-    min_imu_coverage: float = MIN_IMU_COVERAGE
+    window: WindowSpec = field(default_factory=WindowSpec)
     evidence: EvidenceOptions = field(default_factory=EvidenceOptions)
     calibrated: bool = False
 
     @classmethod
     def from_card(cls, card: dict, evidence: EvidenceOptions | None = None) -> EngineOptions:
-        window = card["window"]
-        return cls(
-            window_frames=int(window["frames"]),
-            stride_frames=int(window["stride_frames"]),
-            min_track_frames=int(window["min_track_frames"]),
-            low_motion_std_mps2=float(window["low_motion_std_mps2"]),
-            evidence=evidence or EvidenceOptions(),
-            calibrated=evidence is not None,
-        )
+        return cls(window=WindowSpec.from_card(card), evidence=evidence or EvidenceOptions(),
+                   calibrated=evidence is not None)
 
     @classmethod
     def for_models(cls, encoders: Encoders | EncoderEnsemble) -> EngineOptions:
@@ -81,8 +64,7 @@ class EngineOptions:
         return cls.from_card(encoders.card, read_calibration(encoders.folder, encoders.card))
 
     def feature_options(self) -> FeatureOptions:
-        return FeatureOptions(window_frames=self.window_frames, stride_frames=self.stride_frames,
-                              min_track_frames=self.min_track_frames)
+        return FeatureOptions.for_window(self.window)
 
 
 def read_calibration(folder: str | Path, card: dict | None = None) -> EvidenceOptions | None:
@@ -119,16 +101,6 @@ def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mappi
     return path
 
 
-def box_at(log: PerceptionLog, track_id: int, frame: int, scale_xy: tuple[float, float] = (1.0, 1.0)) -> tuple[float, float, float, float] | None:
-    """``(x, y, w, h)`` of ``track_id`` at ``frame`` (else at its last sighting before it), px times ``scale_xy``."""
-    rows = np.flatnonzero((log.track_id == track_id) & (log.track_frame <= frame))
-    if not len(rows):
-        return None
-    x0, y0, x1, y1 = (float(v) for v in log.track_xyxy_px[rows[np.argmax(log.track_frame[rows])]])
-    sx, sy = scale_xy
-    return (x0 * sx, y0 * sy, (x1 - x0) * sx, (y1 - y0) * sy)
-
-
 @dataclass(frozen=True)
 class Decided:
     """One window's outcome for one phone: the results line and the verdict behind it (None without IMU)."""
@@ -149,12 +121,35 @@ class MatchEngine:
         if options is None:
             options = EngineOptions.for_models(encoders) if encoders is not None else EngineOptions()
         self.options = options
-        self.imu_samples = encoders.imu_samples if encoders is not None else WINDOW_SAMPLES
+        self.imu_samples = encoders.imu_samples if encoders is not None else options.window.imu_samples
         self._evidence: dict[str, SequentialEvidence] = {}
 
     def forget(self, device: str) -> None:
         """Drop what was derived from a phone's IMU (its grant was revoked, expired or deleted)."""
         self._evidence.pop(device, None)
+
+    def window_step(self, log: PerceptionLog, start_frame: int) -> WindowStep:
+        """The window of ``log`` at ``start_frame`` cut as this engine's window (the card's)."""
+        return window_step(log, start_frame, self.options.feature_options())
+
+    def decide_window(self, step: WindowStep, imu_by_device: Mapping[str, ImuWindow | None],
+                      box_scale_xy: tuple[float, float] = (1.0, 1.0)) -> dict[str, Decided]:
+        """Every phone's decision in one window: ``imu_by_device`` maps each phone to its IMU window (or None).
+
+        The window step of live and offline matching: boxes (in the source's pixels, ``box_scale_xy`` from
+        the log's) and overlaps are taken once for the window, then each phone is decided on them.
+        """
+        boxes = step.boxes(box_scale_xy)
+        overlaps = step.overlaps()
+        # The window's tracks are embedded once for all its phones (Encoders.distances_by_phone).
+        usable = {device: imu.samples for device, imu in imu_by_device.items() if self._usable(imu)}
+        batched = getattr(self.encoders, "distances_by_phone", None)
+        known = batched(usable, step.tracks) if batched is not None else {}
+        return {device: self.decide(device, step.start_frame, step.tracks, imu, boxes, overlaps, known.get(device))
+                for device, imu in imu_by_device.items()}
+
+    def _usable(self, imu: ImuWindow | None) -> bool:
+        return self.encoders is not None and imu is not None and imu.coverage >= self.options.window.min_imu_coverage
 
     def decide(
         self,
@@ -164,6 +159,7 @@ class MatchEngine:
         imu: ImuWindow | None,
         boxes: Mapping[int, tuple[float, float, float, float] | None] | None = None,
         overlaps: Mapping[int, float] | None = None,
+        distances: Mapping[int, float] | None = None,
     ) -> Decided:
         """The decision for ``device`` in the window starting at ``start_frame``.
 
@@ -173,21 +169,24 @@ class MatchEngine:
             boxes: track id → box ``(x, y, w, h)`` px at the window's last frame, for the results line.
             overlaps: track id → largest box overlap with another track in the window
                 (``vehicle_sdk.features.track_overlaps``); a crossing track is not named MATCH.
+            distances: this phone's distances to ``tracks`` when already measured (``decide_window`` measures
+                every phone of a window at once); else the encoders measure them here.
 
         A window without IMU (or with under ``min_imu_coverage`` of it measured) adds no evidence and is
         ``uncertain`` with no candidate: nothing is known about that phone there. So is every window
         when the engine has no encoders.
         """
-        end_frame = start_frame + self.options.window_frames - 1
+        end_frame = start_frame + self.options.window.frames - 1
         boxes = boxes or {}
-        if self.encoders is None or imu is None or imu.coverage < self.options.min_imu_coverage:
+        if self.encoders is None or imu is None or not self._usable(imu):
             result = WindowResult(device, start_frame, end_frame, Decision.UNCERTAIN, None, None, 0.0, {})
             return Decided(result, None)
         # Candidates are the tracks window_features kept (min_track_frames, as in training) that have
         # superpixels; Encoders.distances (each member's, for an ensemble) skips the others.
-        distances = self.encoders.distances(imu.samples, tracks)
+        if distances is None:
+            distances = self.encoders.distances(imu.samples, tracks)
         std_mps2 = acceleration_magnitude_std(imu.samples[:, :3])
-        moving = is_sufficient_motion(std_mps2, self.options.low_motion_std_mps2)
+        moving = is_sufficient_motion(std_mps2, self.options.window.low_motion_std_mps2)
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
         candidate_overlaps = {t: float((overlaps or {}).get(t, 0.0)) for t in distances}
         return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes, candidate_overlaps,

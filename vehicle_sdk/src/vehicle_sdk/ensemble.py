@@ -19,16 +19,19 @@ either kind, :func:`read_models_card` reads either card.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
-from vehicle_sdk.encoders import (PRECISIONS, Encoders, ModelCardError, default_models_dir, read_card,
+from vehicle_sdk.encoders import (PRECISIONS, Encoders, K, ModelCardError, default_models_dir, read_card,
                                   read_card_json)
 from vehicle_sdk.features import TrackWindow
+from vehicle_sdk.window import WindowSpec
 
 ENSEMBLE_FORMAT = "rendezvous-model-ensemble/1"
-MEAN_OF_MEMBERS = "mean over the members of each member's distance, each under its own card's rule"
+# The card's combination is a short id that never changes; older cards wrote MEAN_OF_MEMBERS_TEXT, which reads as it.
+MEAN_OF_MEMBERS = "member-mean/1"
+MEAN_OF_MEMBERS_TEXT = "mean over the members of each member's distance, each under its own card's rule"
 REQUIRED = ("format", "members", "combination", "window", "files", "default_precision", "training", "accuracy")
 
 
@@ -50,7 +53,7 @@ def validate_ensemble_card(card: dict, folder: Path) -> list[dict]:
     for key in REQUIRED:
         if key not in card:
             raise ModelCardError(f"ensemble card: missing {key}")
-    if card["combination"] != MEAN_OF_MEMBERS:
+    if card["combination"] not in (MEAN_OF_MEMBERS, MEAN_OF_MEMBERS_TEXT):
         raise ModelCardError("the ensemble card's combination is not the one this runtime computes")
     members = card["members"]
     if not isinstance(members, list) or not members or not all(isinstance(m, str) and m for m in members):
@@ -89,15 +92,25 @@ class EncoderEnsemble:
         self.members = list(members)
         self.precision = precision
         self.folder = folder
-        self.window_frames = int(card["window"]["frames"])
-        self.imu_samples = int(card["window"]["imu_samples"])
+        self.window = WindowSpec.from_card(card)
+        self.window_frames = self.window.frames
+        self.imu_samples = self.window.imu_samples
 
     def distances(self, imu: np.ndarray, tracks: Sequence[TrackWindow]) -> dict[int, float]:
         """Distance from one IMU window [450, 6] to every track with superpixels: track id → mean over members."""
-        per_member = [member.distances(imu, tracks) for member in self.members]
-        ids = list(per_member[0])
-        combined = combine_distances([[scores[i] for i in ids] for scores in per_member])
-        return {track_id: float(d) for track_id, d in zip(ids, combined)}
+        return self.distances_by_phone({None: imu}, tracks)[None]
+
+    def distances_by_phone(self, imu_by_phone: Mapping[K, np.ndarray],
+                           tracks: Sequence[TrackWindow]) -> dict[K, dict[int, float]]:
+        """Every phone's distances to the same window's tracks (each member embeds the tracks once for all
+        phones, :meth:`Encoders.distances_by_phone`): phone → (track id → mean over members)."""
+        per_member = [member.distances_by_phone(imu_by_phone, tracks) for member in self.members]
+        out = {}
+        for phone in imu_by_phone:
+            ids = list(per_member[0][phone])
+            combined = combine_distances([[scores[phone][i] for i in ids] for scores in per_member])
+            out[phone] = {track_id: float(d) for track_id, d in zip(ids, combined)}
+        return out
 
     def describe(self) -> str:
         """One line naming what was loaded, for logs."""

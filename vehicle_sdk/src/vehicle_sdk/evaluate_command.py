@@ -1,6 +1,6 @@
 """``python -m vehicle_sdk evaluate FOLDER...``: score ``locate``'s results against each folder's truth.
 
-Scores with DESIGN.md's protocol (``vehicle_sdk.evaluation``): nearest-candidate accuracy per number of
+Scores with the evaluation protocol (docs/contracts.md; ``vehicle_sdk.evaluation``): nearest-candidate accuracy per number of
 candidates, coverage and accuracy of ``match`` decisions, the false-match rate in windows where the
 carrier is out of view; beside them the calibration of confidences (expected calibration error) and the
 time from the carrier's first sighting to the first correct ``match``. With ``--fit-calibration DIR`` the
@@ -21,9 +21,11 @@ from vehicle_sdk.encoders import ModelCardError, ModelsMissingError
 from vehicle_sdk.ensemble import read_models_card
 from vehicle_sdk.engine import write_calibration
 from vehicle_sdk.evaluation import Score, format_table, score
+from vehicle_sdk.features import read_feature_cache, read_feature_cache_meta
 from vehicle_sdk.matching import Decision
 from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, fit_evidence, reliability
-from vehicle_sdk.results import ResultsFormatError, WindowResult, read_results
+from vehicle_sdk.results_file import ResultsFormatError, WindowResult, read_results
+from vehicle_sdk.track_truth import names_identity_boxes, read_carriers, tracked_carriers
 
 
 # The carrier's "track id" in a window it is not in: no candidate has it.
@@ -38,19 +40,21 @@ class Truth:
 
     @classmethod
     def read(cls, folder: Path) -> Truth:
-        """From ``truth.json``: ``carrier_tracks`` when present, else ``carriers`` (one id, all frames)."""
-        document = json.loads((folder / "truth.json").read_text())
-        carriers = document.get("carriers")
-        if not isinstance(carriers, dict):
-            raise ValueError(f"{folder / 'truth.json'}: no 'carriers' object")
-        spans: dict[str, list[tuple[int, int, int]]] = {}
-        for device, track in carriers.items():
-            listed = document.get("carrier_tracks", {}).get(device)
-            if listed:
-                spans[device] = [(int(s["id"]), int(s["first_frame"]), int(s["last_frame"])) for s in listed]
-            else:
-                spans[device] = [(int(track), 0, 2**62)]
-        return cls(spans)
+        """From ``truth.json``: ``carrier_tracks`` when present, else ``carriers`` (one id, all frames).
+
+        When the folder's ``features.npz`` was made by our tracker (or ``truth.json`` names identity boxes), its
+        track ids are not the recorded ones: the carrier's tracks are then found by overlap
+        (:mod:`vehicle_sdk.track_truth`), as training labels them.
+        """
+        carriers = read_carriers(folder)
+        if not carriers and not (folder / "truth.json").is_file():
+            raise ValueError(f"{folder / 'truth.json'}: missing")
+        cache = folder / "features.npz"
+        if carriers and cache.is_file():
+            tracker = read_feature_cache_meta(cache).get("stages", {}).get("tracker", "recorded")
+            if tracker != "recorded" or names_identity_boxes(folder):
+                carriers = tracked_carriers(folder, read_feature_cache(cache).log, carriers)
+        return cls({device: [(t.track_id, t.first_frame, t.last_frame) for t in tracks] for device, tracks in carriers.items()})
 
     def carrier_in(self, result: WindowResult) -> int | None:
         """The carrier's id in this window, as training labels it.
@@ -82,24 +86,13 @@ class Truth:
         return None
 
 
-def add_scores(total: Score, part: Score) -> None:
-    """Add ``part``'s counts into ``total``."""
-    for item in fields(Score):
-        value = getattr(part, item.name)
-        if isinstance(value, dict):
-            for key, count in value.items():
-                getattr(total, item.name)[key] += count
-        else:
-            setattr(total, item.name, getattr(total, item.name) + value)
-
-
 def score_folder(results: Iterable[WindowResult], truth: Truth) -> Score:
     """:func:`vehicle_sdk.evaluation.score`, each window scored against the carrier id of that window."""
     total = Score()
     for result in results:
         carrier = truth.carrier_in(result)
         if carrier is not None:
-            add_scores(total, score([result], {result.device: carrier}))
+            total.add(score([result], {result.device: carrier}))
     return total
 
 
@@ -132,7 +125,7 @@ def seconds_to_first_match(results: Sequence[WindowResult], truth: Truth, fps: f
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("evaluate", help="score locate's results against truth.json (DESIGN.md protocol)",
+    parser = subparsers.add_parser("evaluate", help="score locate's results against truth.json (docs/contracts.md protocol)",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("folders", type=Path, nargs="+", help="recording folders with results and truth.json")
     parser.add_argument("--results", default="results.jsonl", help="results file name inside each folder")
@@ -157,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         except (OSError, ValueError, ResultsFormatError) as error:
             skipped.append(f"{folder}: {error}")
             continue
-        add_scores(total, score_folder(results, truth))
+        total.add(score_folder(results, truth))
         for device, seconds in seconds_to_first_match(results, truth, fps).items():
             first_match[f"{folder.name}/{device}"] = seconds
         for result in results:
@@ -170,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
     for line in skipped:
         print(f"evaluate: skipped {line}", file=sys.stderr)
     table = reliability(confidences, correct) if confidences else []
-    summary = total.as_dict()
+    summary = total.to_json()
     summary["expected_calibration_error"] = expected_calibration_error(table) if table else None
     summary["seconds_to_first_correct_match"] = first_match
     summary["folders"] = len(args.folders) - len(skipped)
@@ -193,5 +186,5 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print(format_table({"this model": total}))
-        print(json.dumps({k: v for k, v in summary.items() if k not in ("accuracy", "windows")}, indent=2))
+        print(json.dumps({k: v for k, v in summary.items() if k not in ("accuracy", "samples")}, indent=2))
     return 0 if summary["folders"] else 2

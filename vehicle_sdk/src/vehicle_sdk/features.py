@@ -1,4 +1,4 @@
-"""Per-window visual features (DESIGN.md "Per-window features"): the one implementation training and the vehicle share.
+"""Per-window visual features (docs/contracts.md, "Per-window features"): the one implementation training and the vehicle share.
 
 The front end writes what it sees, frame by frame, into a :class:`PerceptionLog` (tracked boxes with
 shoulders, and the mean flow of each temporal superpixel). :func:`window_features` cuts one window out of
@@ -8,7 +8,7 @@ it, per track:
 - ``b``: float32 [T, 2], box (height, width) in px;
 - ``k``: float32 [T, 4], (left x, left y, right x, right y) shoulder offsets from the box centre in px;
 
-with DESIGN.md's rules: a gap of at most ``max_gap_frames`` between two sightings (a short occlusion) is
+with the contract's rules: a gap of at most ``max_gap_frames`` between two sightings (a short occlusion) is
 linearly interpolated; every other frame without a sighting (out of view, or a long gap) is zero. The same
 rule holds per shoulder and per superpixel. Pixels are those of the log's frame size (691x389 by default).
 Nothing is normalised here: normalisation constants travel in the model card.
@@ -25,27 +25,39 @@ from pathlib import Path
 
 import numpy as np
 
+from vehicle_sdk.boxes import pairwise_iou
+from vehicle_sdk.window import WindowSpec
+
 CACHE_FORMAT = "rendezvous-features/1"
+
+
+_SPEC = WindowSpec()
 
 
 @dataclass(frozen=True)
 class FeatureOptions:
-    """How windows are cut (paper values by default).
+    """How windows are cut (window and stride default to :class:`~vehicle_sdk.window.WindowSpec`'s).
 
     Attributes:
         window_frames: T, frames per window.
         stride_frames: frames between window starts.
         max_gap_frames: longest run of missing frames that counts as a short occlusion and is interpolated.
-        min_track_frames: sightings a track needs inside the window to be a candidate.
+        min_track_frames: sightings a track needs inside the window to be a candidate (1 here, so a feature
+            cache keeps every track; matching and training apply the card's ``WindowSpec.min_track_frames``).
         min_superpixel_fraction: a superpixel is kept when it was seen in at least this fraction of the
             frames its track was seen in the window (short-lived superpixels would be mostly zeros).
     """
 
-    window_frames: int = 150
-    stride_frames: int = 20
+    window_frames: int = _SPEC.frames
+    stride_frames: int = _SPEC.stride_frames
     max_gap_frames: int = 15
     min_track_frames: int = 1
     min_superpixel_fraction: float = 0.5
+
+    @classmethod
+    def for_window(cls, spec: WindowSpec) -> FeatureOptions:
+        """The options that cut ``spec``'s windows and keep its candidates."""
+        return cls(window_frames=spec.frames, stride_frames=spec.stride_frames, min_track_frames=spec.min_track_frames)
 
 
 @dataclass
@@ -319,12 +331,8 @@ def track_overlaps(log: PerceptionLog, start_frame: int, window_frames: int) -> 
     for same_frame in np.split(rows, cuts):
         if len(same_frame) < 2:
             continue
-        box = log.track_xyxy_px[same_frame].astype(np.float64)
-        low = np.maximum(box[:, None, :2], box[None, :, :2])
-        high = np.minimum(box[:, None, 2:], box[None, :, 2:])
-        intersection = np.prod(np.clip(high - low, 0, None), axis=2)
-        area = np.prod(box[:, 2:] - box[:, :2], axis=1)
-        iou = intersection / np.maximum(area[:, None] + area[None, :] - intersection, 1e-9)
+        box = log.track_xyxy_px[same_frame]
+        iou = pairwise_iou(box, box)
         np.fill_diagonal(iou, 0.0)
         for track, value in zip(log.track_id[same_frame], iou.max(axis=1)):
             overlaps[int(track)] = max(overlaps[int(track)], float(value))
@@ -335,6 +343,58 @@ def window_starts(frame_count: int, options: FeatureOptions | None = None) -> ra
     """Start frames 0, stride, 2·stride, ... of every whole window in ``frame_count`` frames."""
     options = options or FeatureOptions()
     return range(0, max(frame_count - options.window_frames + 1, 0), options.stride_frames)
+
+
+def box_at(log: PerceptionLog, track_id: int, frame: int, scale_xy: tuple[float, float] = (1.0, 1.0)) -> tuple[float, float, float, float] | None:
+    """``(x, y, w, h)`` of ``track_id`` at ``frame`` (else at its last sighting before it), px times ``scale_xy``."""
+    rows = np.flatnonzero((log.track_id == track_id) & (log.track_frame <= frame))
+    if not len(rows):
+        return None
+    x0, y0, x1, y1 = (float(v) for v in log.track_xyxy_px[rows[np.argmax(log.track_frame[rows])]])
+    sx, sy = scale_xy
+    return (x0 * sx, y0 * sy, (x1 - x0) * sx, (y1 - y0) * sy)
+
+
+@dataclass(frozen=True)
+class WindowStep:
+    """One window of a perception log, cut by the one window step that live, offline and training share.
+
+    Attributes:
+        log: the log it was cut from.
+        start_frame, end_frame: the window's first and last frame (inclusive).
+        t0_utc_ns, t1_utc_ns: those frames' stamps: the interval whose IMU goes with the window.
+        tracks: the window's candidate tracks (:func:`window_features`).
+    """
+
+    log: PerceptionLog
+    start_frame: int
+    end_frame: int
+    t0_utc_ns: int
+    t1_utc_ns: int
+    tracks: list[TrackWindow]
+
+    def boxes(self, scale_xy: tuple[float, float] = (1.0, 1.0)) -> dict[int, tuple[float, float, float, float] | None]:
+        """Track id → box ``(x, y, w, h)`` at the window's last frame (:func:`box_at`), px times ``scale_xy``."""
+        return {t.track_id: box_at(self.log, t.track_id, self.end_frame, scale_xy) for t in self.tracks}
+
+    def overlaps(self) -> dict[int, float]:
+        """Track id → its largest IoU with another track in the window (:func:`track_overlaps`)."""
+        return track_overlaps(self.log, self.start_frame, self.end_frame - self.start_frame + 1)
+
+
+def window_step(log: PerceptionLog, start_frame: int, options: FeatureOptions | None = None) -> WindowStep:
+    """The window of ``log`` starting at ``start_frame``: its candidates and the UTC interval of its IMU."""
+    options = options or FeatureOptions()
+    end = start_frame + options.window_frames - 1
+    return WindowStep(log, start_frame, end, int(log.frame_utc_ns[start_frame]), int(log.frame_utc_ns[end]),
+                      window_features(log, start_frame, options))
+
+
+def window_steps(log: PerceptionLog, options: FeatureOptions | None = None) -> Iterator[WindowStep]:
+    """:func:`window_step` of every whole window of ``log``, in order."""
+    options = options or FeatureOptions()
+    for start in window_starts(log.frame_count, options):
+        yield window_step(log, start, options)
 
 
 def iter_windows(log: PerceptionLog, options: FeatureOptions | None = None) -> Iterator[tuple[int, list[TrackWindow]]]:
@@ -382,6 +442,15 @@ def write_feature_cache(path: str | Path, log: PerceptionLog, options: FeatureOp
     np.savez_compressed(temporary, **arrays)
     temporary.replace(path)
     return FeatureCache(log, windows, options, meta)
+
+
+def read_feature_cache_meta(path: str | Path) -> dict:
+    """Only the ``meta`` of a feature cache (how it was made: stages, options, source), without its arrays."""
+    with np.load(Path(path), allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+    if meta.get("format") != CACHE_FORMAT:
+        raise ValueError(f"{path}: not a {CACHE_FORMAT} file")
+    return meta
 
 
 def read_feature_cache(path: str | Path) -> FeatureCache:

@@ -4,7 +4,7 @@ One implementation, used by the vehicle's matcher on live buffers and by trainin
 encoders see exactly the same input in both places. Pure: arrays in, arrays out.
 
 Input is a time series on (roughly) the phone SDK's 100 Hz grid, the form of
-``phone_sdk.pipeline.UniformImuSeries``: ``utc_ns`` [N] int64 strictly increasing, ``samples`` [N, 6]
+``shared_proto.imu.pipeline.UniformImuSeries``: ``utc_ns`` [N] int64 strictly increasing, ``samples`` [N, 6]
 float = (a_x, a_y, a_z in m/s², physical acceleration with gravity removed; ω_x, ω_y, ω_z in rad/s),
 device frame, and ``is_gap`` [N] bool marking grid points that carry no measurement. Grid points may
 also simply be absent from the arrays; a missing stretch is found from the spacing.
@@ -25,8 +25,11 @@ from typing import Protocol
 
 import numpy as np
 
+from vehicle_sdk.window import WindowSpec
+
 IMU_CHANNELS = 6
-WINDOW_SAMPLES = 450
+ENCODER_IMU_SAMPLES = WindowSpec().imu_samples
+"""Samples of the default window's IMU input (3 per frame over 150 frames: 450); a card's window may say otherwise."""
 # Neighbours on a 100 Hz grid are 10 ms apart; 15 ms accepts jitter but never bridges a missing sample.
 DEFAULT_MAX_STEP_NS = 15_000_000
 
@@ -60,7 +63,7 @@ class ImuWindow:
         return [(int(self.utc_ns[s]), int(self.utc_ns[e])) for s, e in zip(starts, ends)]
 
 
-def window_times_utc_ns(t0_utc_ns: int, t1_utc_ns: int, n_samples: int = WINDOW_SAMPLES) -> np.ndarray:
+def window_times_utc_ns(t0_utc_ns: int, t1_utc_ns: int, n_samples: int = ENCODER_IMU_SAMPLES) -> np.ndarray:
     """The [n_samples] int64 output times of a window, both ends included."""
     if n_samples < 2:
         raise ImuWindowError(f"a window needs at least 2 samples, got {n_samples}")
@@ -76,7 +79,7 @@ def imu_window(
     is_gap: np.ndarray | None,
     t0_utc_ns: int,
     t1_utc_ns: int,
-    n_samples: int = WINDOW_SAMPLES,
+    n_samples: int = ENCODER_IMU_SAMPLES,
     max_step_ns: int = DEFAULT_MAX_STEP_NS,
 ) -> ImuWindow:
     """Resample the series (``utc_ns`` [N], ``samples`` [N, 6], ``is_gap`` [N] or None) onto the window.
@@ -133,20 +136,29 @@ def imu_window(
 
 
 class UniformImuSeriesLike(Protocol):
-    """What :func:`imu_window_of_series` reads: the shape of ``phone_sdk.grid.UniformImuSeries``."""
+    """What :func:`imu_window_of_series` reads: the shape of ``shared_proto.imu.grid.UniformImuSeries``."""
 
     acceleration_mps2: np.ndarray
     rotation_rate_radps: np.ndarray
     gap: np.ndarray
+    start_utc_ns: int
+    end_utc_ns: int
 
     def utc_ns(self) -> np.ndarray: ...
+
+    def __len__(self) -> int: ...
+
+
+def series_covers(series: UniformImuSeriesLike | None, t0_utc_ns: int, t1_utc_ns: int) -> bool:
+    """Whether ``series`` spans ``[t0_utc_ns, t1_utc_ns]`` (a window outside it has no IMU, not a filled one)."""
+    return series is not None and len(series) > 0 and series.start_utc_ns <= t0_utc_ns and series.end_utc_ns >= t1_utc_ns
 
 
 def imu_window_of_series(
     series: UniformImuSeriesLike,
     t0_utc_ns: int,
     t1_utc_ns: int,
-    n_samples: int = WINDOW_SAMPLES,
+    n_samples: int = ENCODER_IMU_SAMPLES,
     max_step_ns: int = DEFAULT_MAX_STEP_NS,
 ) -> ImuWindow:
     """:func:`imu_window` of a phone SDK series (acceleration [N, 3] m/s², rotation rate [N, 3] rad/s, gap [N])."""

@@ -3,7 +3,7 @@
 Runs the front end over the folder (its ``detections.txt`` / ``keypoints.csv`` when present, else the
 SDK's detector, tracker and pose model; or a ``features.npz`` made by ``python -m vehicle_sdk features``
 with ``--features``), runs each ``imu/<device>.csv`` through the phone SDK's pipeline, and writes one
-line per device per window in DESIGN.md's results format.
+line per device per window in the results format (docs/contracts.md, "Offline results").
 """
 
 from __future__ import annotations
@@ -12,18 +12,19 @@ import argparse
 import sys
 from pathlib import Path
 
-from phone_sdk.pipeline import process_csv
-from tqdm import tqdm
+from shared_proto.imu.grid import UniformImuSeries
+from shared_proto.imu.pipeline import process_csv
 
 from vehicle_sdk.encoders import ModelCardError, ModelsMissingError
-from vehicle_sdk.ensemble import load_models
-from vehicle_sdk.engine import EngineOptions, MatchEngine, box_at
-from vehicle_sdk.features import PerceptionLog, read_feature_cache, track_overlaps, window_features, window_starts
-from vehicle_sdk.imu_window import ImuWindow, imu_window_of_series
-from vehicle_sdk.perception.features_command import add_front_end_arguments, build_front_end
+from vehicle_sdk.engine import MatchEngine
+from vehicle_sdk.features import PerceptionLog, WindowStep, read_feature_cache, window_steps
+from vehicle_sdk.imu_window import ImuWindow, imu_window_of_series, series_covers
+from vehicle_sdk.perception.features_command import add_front_end_arguments
 from vehicle_sdk.perception.recording import Recording, RecordingError
 from vehicle_sdk.perception.sources import FrameSourceError
-from vehicle_sdk.results import WindowResult, write_results
+from vehicle_sdk.results_file import WindowResult, write_results
+from vehicle_sdk.show_answer import ShowAnswer, answer_end_utc_ns, answer_imu_span, answer_of, matched_by, phone_fit
+from vehicle_sdk.show_requests_file import RecordedShowRequest, ShowRequestsFormatError, read_show_requests
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,7 +38,7 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("locate", help="find each phone's carrier in a recording folder; write results.jsonl",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("recording", type=Path, help="recording folder (DESIGN.md layout)")
+    parser.add_argument("recording", type=Path, help="recording folder (docs/contracts.md layout)")
     parser.add_argument("--out", type=Path, default=None, help="results file (default: RECORDING_DIR/results.jsonl)")
     parser.add_argument("--features", type=Path, default=None,
                         help="use this feature cache (python -m vehicle_sdk features) instead of running the front end")
@@ -47,24 +48,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run)
 
 
-def perceive(recording: Recording, args: argparse.Namespace) -> PerceptionLog:
-    """The recording's perception log from the front end the arguments choose."""
-    front_end, _ = build_front_end(args, recording, recording.scene.fps)
-    source = recording.frames()
-    with source, front_end:
-        for frame in tqdm(source, total=recording.frame_count, unit="frame", desc="perception", disable=args.quiet):
-            front_end.process(frame)
-    return front_end.log()
-
-
 def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> list[WindowResult]:
     """Every window's decision for every ``imu/<device>.csv`` of ``recording``, window by window in time order.
 
     Each device starts from no evidence: an engine reused across recordings carries nothing from one
-    recording's ``phone0`` into another's.
+    recording's ``phone0`` into another's. The show requests the folder's ``requests.jsonl`` recorded are replayed
+    as live: the first window that ends once a request's answer time is over gets its answer
+    (:func:`vehicle_sdk.show_answer.answer_of`), and an answer that names a candidate makes that window a
+    ``match`` for them.
     """
-    options = engine.options
-    feature_options = options.feature_options()
     width, height = log.size_px
     scale = (recording.scene.width_px / width, recording.scene.height_px / height)
     series = {}
@@ -77,32 +69,58 @@ def locate(recording: Recording, log: PerceptionLog, engine: MatchEngine) -> lis
             series[path.stem] = None
     for device in series:
         engine.forget(device)
+    try:
+        pending = sorted(read_show_requests(recording.path), key=lambda r: r.start_utc_ns)
+    except (OSError, ShowRequestsFormatError) as error:
+        print(f"locate: {error}; the requests are not replayed", file=sys.stderr)
+        pending = []
     results: list[WindowResult] = []
     samples = engine.imu_samples
-    for start in window_starts(log.frame_count, feature_options):
-        tracks = window_features(log, start, feature_options)
-        end = start + options.window_frames - 1
-        boxes = {t.track_id: box_at(log, t.track_id, end, scale) for t in tracks}
-        overlaps = track_overlaps(log, start, options.window_frames)
-        t0, t1 = int(log.frame_utc_ns[start]), int(log.frame_utc_ns[end])
-        for device, phone in series.items():
-            imu: ImuWindow | None = None
-            if phone is not None and len(phone) and phone.start_utc_ns <= t0 and phone.end_utc_ns >= t1:
-                imu = imu_window_of_series(phone, t0, t1, samples)
-            results.append(engine.decide(device, start, tracks, imu, boxes, overlaps).result)
+    for step in window_steps(log, engine.options.feature_options()):
+        imu: dict[str, ImuWindow | None] = {
+            device: imu_window_of_series(phone, step.t0_utc_ns, step.t1_utc_ns, samples)
+            if series_covers(phone, step.t0_utc_ns, step.t1_utc_ns) else None
+            for device, phone in series.items()
+        }
+        decided = engine.decide_window(step, imu, scale)
+        for request in [r for r in pending if answer_end_utc_ns(r.start_utc_ns, _beats_s(r)) <= step.t1_utc_ns]:
+            pending.remove(request)
+            answer = _answer(request, series.get(request.device), log, step)
+            if answer is not None and request.device in decided:
+                decided[request.device] = matched_by(decided[request.device], answer, step.boxes(scale))
+        results.extend(d.result for d in decided.values())
     return results
 
 
-def load_engine(args: argparse.Namespace) -> MatchEngine:
-    encoders = load_models(args.models, args.precision)
-    return MatchEngine(encoders, EngineOptions.for_models(encoders))
+def _beats_s(request: RecordedShowRequest) -> list[float]:
+    return [offset / 1000.0 for offset in request.beats_ms]
+
+
+def _answer(request: RecordedShowRequest, phone: UniformImuSeries | None, log: PerceptionLog,
+            step: WindowStep) -> ShowAnswer | None:
+    """A recorded request's answer among the step's candidates; None when the phone's file does not cover it."""
+    beats_s = _beats_s(request)
+    if phone is None:
+        return None
+    t0_utc_ns, t1_utc_ns, samples = answer_imu_span(request.start_utc_ns, beats_s, phone.start_utc_ns)
+    if not series_covers(phone, t0_utc_ns, t1_utc_ns):
+        return None
+    window = imu_window_of_series(phone, t0_utc_ns, t1_utc_ns, samples)
+    return answer_of(phone_fit(window, request.start_utc_ns, beats_s), log, request.start_utc_ns, beats_s,
+                     [track.track_id for track in step.tracks])
 
 
 def run(args: argparse.Namespace) -> int:
+    """A thin wrapper over an OFFLINE :class:`~vehicle_sdk.vehicle.Vehicle`."""
+    from vehicle_sdk.perception.config import FrontEndConfig
+    from vehicle_sdk.vehicle import RunningMode, Vehicle, VehicleOptions
+
     try:
-        engine = load_engine(args)
+        vehicle = Vehicle.create_from_options(VehicleOptions(models=args.models, precision=args.precision,
+                                                             running_mode=RunningMode.OFFLINE,
+                                                             front_end=FrontEndConfig.from_args(args)))
         recording = Recording.open(args.recording)
-        log = read_feature_cache(args.features).log if args.features else perceive(recording, args)
+        log = read_feature_cache(args.features).log if args.features else vehicle.perceive(recording, not args.quiet)
     except (ModelsMissingError, ModelCardError, RecordingError, FrameSourceError, ValueError) as error:
         print(f"locate: {error}", file=sys.stderr)
         return 2
@@ -112,10 +130,11 @@ def run(args: argparse.Namespace) -> int:
     if log.frame_count != recording.frame_count:
         print(f"locate: the features cover {log.frame_count} frames, the recording {recording.frame_count}",
               file=sys.stderr)
-    if not engine.options.calibrated:
+    if not vehicle.calibrated:
         print("locate: no matching.json beside the model card: open-set decisions use default, uncalibrated "
               "parameters", file=sys.stderr)
-    results = locate(recording, log, engine)
+    with vehicle:
+        results = locate(recording, log, vehicle.engine)
     out = args.out or recording.path / "results.jsonl"
     count = write_results(out, results)
     print(f"locate: {count} lines ({len({r.device for r in results})} devices) -> {out}")

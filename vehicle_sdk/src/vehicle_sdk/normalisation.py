@@ -18,11 +18,31 @@ from __future__ import annotations
 
 import numpy as np
 
-PIXEL_RULE = "input / divisor per channel (no shift, so zero padding stays zero)"
-BODY_HEIGHT_RULE = ("flow and shoulders / the track's box height in that frame (0 where it is under 1 px), "
-                    "then input / divisor per channel (no shift, so zero padding stays zero)")
+# A card names its rule by a short id that never changes; RULE_TEXT says what each id means. Cards written
+# before the ids named the rule by that sentence, which still reads as its id (normalisation_rule_id).
+PIXEL_RULE = "pixels/1"
+BODY_HEIGHT_RULE = "body-height/1"
+RULE_TEXT = {
+    PIXEL_RULE: "input / divisor per channel (no shift, so zero padding stays zero)",
+    BODY_HEIGHT_RULE: ("flow and shoulders / the track's box height in that frame (0 where it is under 1 px), "
+                       "then input / divisor per channel (no shift, so zero padding stays zero)"),
+}
 NORMALISATION_RULES = (BODY_HEIGHT_RULE, PIXEL_RULE)
 MIN_BOX_HEIGHT_PX = 1.0
+
+
+def normalisation_rule_id(rule: str) -> str:
+    """The id of ``rule`` (an id of :data:`NORMALISATION_RULES`, or an older card's sentence for one).
+
+    Raises:
+        ValueError: for anything else.
+    """
+    if rule in RULE_TEXT:
+        return rule
+    for rule_id, text in RULE_TEXT.items():
+        if rule == text:
+            return rule_id
+    raise ValueError(f"unknown normalisation rule {rule!r}")
 
 
 def offset_scale(rule: str, box_size_px: np.ndarray) -> np.ndarray:
@@ -40,6 +60,7 @@ def offset_scale(rule: str, box_size_px: np.ndarray) -> np.ndarray:
         ValueError: for a rule that is not one of :data:`NORMALISATION_RULES`.
     """
     height = np.asarray(box_size_px, np.float32)[..., :1]
+    rule = normalisation_rule_id(rule)
     if rule == BODY_HEIGHT_RULE:
         return np.where(height >= MIN_BOX_HEIGHT_PX, 1.0 / np.maximum(height, MIN_BOX_HEIGHT_PX), 0.0).astype(np.float32)
     if rule == PIXEL_RULE:

@@ -17,7 +17,7 @@ import numpy as np
 
 from vehicle_sdk.matching.decisions import Decision
 from vehicle_sdk.perception.types import Detections
-from vehicle_sdk.results import WindowResult
+from vehicle_sdk.results_file import WindowResult
 
 # BGR colours by decision; grey for people who are not the chosen candidate.
 DECISION_COLOURS_BGR: dict[Decision, tuple[int, int, int]] = {

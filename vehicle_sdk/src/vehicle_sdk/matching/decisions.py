@@ -8,7 +8,7 @@ from rendezvous.v1 import match_pb2
 
 
 class Decision(str, enum.Enum):
-    """A window's decision, valued by its name in the offline results format (DESIGN.md)."""
+    """A window's decision, valued by its name in the offline results format (docs/contracts.md, "Offline results")."""
 
     MATCH = "match"
     UNCERTAIN = "uncertain"

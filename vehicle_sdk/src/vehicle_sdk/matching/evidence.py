@@ -44,6 +44,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
+from shared_proto.imu.motion import STILL_PHONE_STD_MPS2, is_still_phone
+
 from vehicle_sdk.matching.decisions import Decision
 
 
@@ -62,8 +64,10 @@ class EvidenceOptions:
         crossing_iou: a track whose box overlapped another's by more than this intersection over
             union during the window is not named MATCH in it (1.0 turns the rule off).
         still_phone_std_mps2: below this std of |a| (m/s²) a phone is still: a window of it with two
-            or more candidates adds no evidence and is not MATCH (0 turns the rule off). 0.1 was chosen
-            on the validation scenes: the lowest value with the fewest fooled rider-absent rides.
+            or more candidates adds no evidence and is not MATCH (0 turns the rule off). The default is
+            ``shared_proto.imu.motion.STILL_PHONE_STD_MPS2`` (0.1, chosen on the validation scenes: the lowest
+            value with the fewest fooled rider-absent rides), the threshold under which the phone asks its
+            rider to move the phone.
     """
 
     margin_temperature: float = 0.3
@@ -73,7 +77,7 @@ class EvidenceOptions:
     match_probability: float = 0.8
     not_visible_probability: float = 0.6
     crossing_iou: float = 0.3
-    still_phone_std_mps2: float = 0.1
+    still_phone_std_mps2: float = STILL_PHONE_STD_MPS2
 
     def __post_init__(self) -> None:
         for name in ("margin_temperature", "gate_temperature"):
@@ -98,7 +102,7 @@ class EvidenceOptions:
     def still_phone(self, acceleration_std_mps2: float | None, candidates: int) -> bool:
         """Whether a window is kept from evidence and MATCH by the still-phone rule (None: std not known)."""
         return (acceleration_std_mps2 is not None and candidates >= 2
-                and acceleration_std_mps2 < self.still_phone_std_mps2)
+                and is_still_phone(acceleration_std_mps2, self.still_phone_std_mps2))
 
 
 @dataclass(frozen=True)

@@ -16,21 +16,32 @@ import numpy as np
 from tqdm import tqdm
 
 from vehicle_sdk.features import FeatureOptions, write_feature_cache
-from vehicle_sdk.perception.detectors import PersonDetector, create_detector
-from vehicle_sdk.perception.pipeline import STAGES, FrontEnd, FrontEndOptions
+from vehicle_sdk.perception.config import DETECTORS, SHOULDERS, TRACKERS, FrontEndConfig, create_front_end
+from vehicle_sdk.perception.detectors import DEFAULT_DETECTOR
+from vehicle_sdk.perception.pipeline import CAMERA_MOTION, STAGES, FrontEnd
 from vehicle_sdk.perception.recording import Recording, RecordingError
-from vehicle_sdk.perception.shoulders import KeepShoulders, ShoulderEstimator, create_shoulder_estimator
 from vehicle_sdk.perception.sources import FrameSource, FrameSourceError, VideoFileSource
-from vehicle_sdk.perception.trackers import RecordedTracks, Tracker, create_tracker, needs_tracker
+from vehicle_sdk.perception.trackers import CAMERA_MOTION as TRACKER_CAMERA_MOTION
 
 
 def add_front_end_arguments(parser: argparse.ArgumentParser) -> None:
     """The front-end choices (detector, shoulders, rates) that :func:`build_front_end` reads."""
-    parser.add_argument("--detector", choices=["auto", "ssdlite", "yolo", "recorded"], default="auto",
-                        help="auto: the folder's detections.txt when it has one, else ssdlite")
+    parser.add_argument("--detector", choices=DETECTORS, default="auto",
+                        help=f"auto: the folder's detections.txt when it has one, else {DEFAULT_DETECTOR}")
     parser.add_argument("--yolo-model", type=Path, help="YOLO-family ONNX file for --detector yolo")
-    parser.add_argument("--shoulders", choices=["auto", "blazepose", "keep"], default="auto",
+    parser.add_argument("--shoulders", choices=SHOULDERS, default="auto",
                         help="auto: keypoints.csv (or a pose-head detector's) when there, else BlazePose")
+    parser.add_argument("--tracker", choices=TRACKERS, default="auto",
+                        help="auto: the folder's track ids when every recorded row has one, else ByteTrack; "
+                             "bytetrack or botsort (with camera-motion compensation): always link detections with "
+                             "that tracker (recorded ids ignored)")
+    parser.add_argument("--tracker-camera-motion", choices=("auto", *TRACKER_CAMERA_MOTION), default="auto",
+                        help="how the tracker follows the camera's motion: features (roboflow trackers' CMC), flow "
+                             "(fitted to the dense flow), flow-ring or none; auto: features for botsort, none for "
+                             "bytetrack")
+    parser.add_argument("--camera-motion", choices=CAMERA_MOTION, default="none",
+                        help="subtract-background: take the flow of the background around each person out of "
+                             "theirs (a camera on a moving vehicle)")
     parser.add_argument("--detect-every", type=int, default=1, help="run the detector on every n-th frame")
     parser.add_argument("--pose-every", type=int, default=1, help="run the pose model on every n-th frame")
 
@@ -42,14 +53,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("source", type=Path, help="recording folder (DESIGN.md layout) or a video file")
+    parser.add_argument("source", type=Path, help="recording folder (docs/contracts.md layout) or a video file")
     parser.add_argument("--out", type=Path, default=None,
                         help="cache file (.npz), or an existing folder to write <source name>.npz into "
                              "(default: RECORDING_DIR/features.npz)")
     add_front_end_arguments(parser)
-    parser.add_argument("--window", type=int, default=150, help="window length T in frames")
-    parser.add_argument("--stride", type=int, default=20, help="frames between window starts")
-    parser.add_argument("--max-gap", type=int, default=15, help="longest occlusion gap interpolated, frames")
+    defaults = FeatureOptions()
+    parser.add_argument("--window", type=int, default=defaults.window_frames, help="window length T in frames")
+    parser.add_argument("--stride", type=int, default=defaults.stride_frames, help="frames between window starts")
+    parser.add_argument("--max-gap", type=int, default=defaults.max_gap_frames,
+                        help="longest occlusion gap interpolated, frames")
     parser.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
@@ -68,36 +81,9 @@ def _output_path(source: Path, out: Path | None) -> Path:
 def build_front_end(
     args: argparse.Namespace, recording: Recording | None, fps: float
 ) -> tuple[FrontEnd, dict[str, str]]:
-    """The stages the arguments and the folder call for, and their names (for the cache's meta)."""
-    recorded = recording is not None and recording.detections is not None
-    detector_name = args.detector if args.detector != "auto" else ("recorded" if recorded else "ssdlite")
-    detector: PersonDetector
-    if detector_name == "recorded":
-        if not recorded:
-            raise ValueError("--detector recorded needs a recording folder with detections.txt")
-        detector = create_detector("recorded", per_frame=recording.detections)
-    elif detector_name == "yolo":
-        if args.yolo_model is None:
-            raise ValueError("--detector yolo needs --yolo-model")
-        detector = create_detector("yolo", model_path=args.yolo_model)
-    else:
-        detector = create_detector("ssdlite")
-    tracker: Tracker
-    if detector_name == "recorded" and not needs_tracker(recording.detections):
-        tracker, tracker_name = RecordedTracks(), "recorded"
-    else:
-        tracker, tracker_name = create_tracker("bytetrack", frame_rate=fps), "bytetrack"
-    shoulders_name = args.shoulders
-    if shoulders_name == "auto":
-        keypoints = detector_name == "recorded" and recording.has_keypoints
-        shoulders_name = "keep" if keypoints or detector_name == "yolo" else "blazepose"
-    shoulders: ShoulderEstimator = KeepShoulders() if shoulders_name == "keep" else create_shoulder_estimator("blazepose")
-    if tracker_name == "recorded" and args.detect_every != 1:
-        raise ValueError("recorded tracks are used on every frame: --detect-every must be 1")
-    front_end = FrontEnd(
-        detector, tracker, shoulders, FrontEndOptions(detect_every=args.detect_every, pose_every=args.pose_every)
-    )
-    return front_end, {"detector": detector_name, "tracker": tracker_name, "shoulders": shoulders_name}
+    """The stages the command's options and the folder call for, and their names (for the cache's meta): the
+    adapter from argparse to :class:`~vehicle_sdk.perception.config.FrontEndConfig`."""
+    return create_front_end(FrontEndConfig.from_args(args), recording, fps)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,4 +1,4 @@
-"""Dense optical flow between consecutive grey frames (DESIGN.md: "dense flow", OpenCV DIS).
+"""Dense optical flow between consecutive grey frames (docs/contracts.md, "Per-window features": OpenCV DIS).
 
 The flow field answers "where did the pixel at (x, y) of the previous frame go": ``flow[y, x] = (dx, dy)``
 in pixels per frame, so ``prev[y, x] ≈ gray[y + dy, x + dx]``. Every backend takes and returns the same

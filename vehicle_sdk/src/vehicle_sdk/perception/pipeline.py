@@ -13,21 +13,23 @@ output is also appended to a :class:`~vehicle_sdk.features.PerceptionLog`, which
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import TracebackType
 
 import cv2
 import numpy as np
 
 from vehicle_sdk.features import PerceptionLog, PerceptionLogBuilder
+from vehicle_sdk.perception.camera_motion import background_flow, compensate
 from vehicle_sdk.perception.detectors import PersonDetector
 from vehicle_sdk.perception.flow import WORKING_SIZE_PX, DenseFlow, FlowBackend, resize_to_working
 from vehicle_sdk.perception.shoulders import ShoulderEstimator
-from vehicle_sdk.perception.trackers import Tracker
+from vehicle_sdk.perception.trackers import SeesFrames, Tracker
 from vehicle_sdk.perception.tsp import SuperpixelFrame, TemporalSuperpixels
 from vehicle_sdk.perception.types import Detections, Frame
 
 STAGES = ("resize", "detect", "track", "shoulders", "flow", "superpixels")
+CAMERA_MOTION = ("none", "subtract-background")
 
 
 @dataclass(frozen=True)
@@ -38,11 +40,15 @@ class FrontEndOptions:
         size_px: (width, height) everything is computed at; features are in these pixels.
         detect_every: run the detector on every n-th frame (1 = every frame).
         pose_every: run the shoulder model on each track every n-th frame (tracks take turns).
+        camera_motion: "none" keeps superpixel flows as measured; "subtract-background" takes the median flow of
+            the background around each person out of their superpixels' flows
+            (:mod:`vehicle_sdk.perception.camera_motion`), for a camera on a moving vehicle.
     """
 
     size_px: tuple[int, int] = WORKING_SIZE_PX
     detect_every: int = 1
     pose_every: int = 1
+    camera_motion: str = "none"
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,8 @@ class FrontEnd:
         self.options = options or FrontEndOptions()
         if self.options.detect_every < 1 or self.options.pose_every < 1:
             raise ValueError("detect_every and pose_every must be at least 1")
+        if self.options.camera_motion not in CAMERA_MOTION:
+            raise ValueError(f"camera_motion must be one of {CAMERA_MOTION}")
         self.detector = detector
         self.tracker = tracker
         self.shoulders = shoulders
@@ -140,6 +148,8 @@ class FrontEnd:
             # The tracker is fed every frame: between detector runs, the last detections carried by the
             # flow, so tracks still being confirmed keep their streak and the Kalman state stays per-frame.
             detections = shift_by_flow(self._previous_detections, flow).clipped(*self.options.size_px)
+        if isinstance(self.tracker, SeesFrames):
+            self.tracker.see(image, flow)
         tracks = self.tracker.update(detections)
         lap("track")
 
@@ -154,6 +164,10 @@ class FrontEnd:
         tracks = self._carry_shoulders(tracks, estimated)
 
         superpixels = self.superpixels.update(index, image, tracks, flow)
+        if self.options.camera_motion == "subtract-background" and flow is not None and len(tracks):
+            moved = compensate(superpixels.track_id, superpixels.flow_px, tracks.track_id,
+                               background_flow(flow, tracks.xyxy_px))
+            superpixels = replace(superpixels, flow_px=moved)
         lap("superpixels")
 
         self._log.add_frame(

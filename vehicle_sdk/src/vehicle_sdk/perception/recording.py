@@ -1,4 +1,4 @@
-"""The visual half of a recording folder (DESIGN.md "Recording folder"): read it, and write it.
+"""The visual half of a recording folder (docs/contracts.md, "Recording folder"): read it, and write it.
 
 Reads ``scene.json``, ``frames.csv``, the frames (``video.mp4`` or ``frames/*.png``), and the optional
 ``detections.txt`` (MOTChallenge, 1-based frames) and ``keypoints.csv`` (0-based frames). Everything comes out
@@ -37,7 +37,12 @@ class Scene:
     height_px: int
 
 
-def _read_scene(path: Path) -> Scene:
+def read_scene(path: Path) -> Scene:
+    """A recording's scene.json (format, fps, size).
+
+    Raises:
+        RecordingError: when it is unreadable, of another format, or not positive.
+    """
     try:
         scene = json.loads(path.read_text())
         if scene.get("format") != FORMAT:
@@ -117,10 +122,15 @@ def read_mot_detections(path: Path, frame_count: int, rejected: Counter) -> dict
     return out
 
 
-def read_keypoints(path: Path, frame_count: int, rejected: Counter) -> dict[tuple[int, int], np.ndarray]:
-    """keypoints.csv rows as float32 [2, 3] (left, right; x_px, y_px, conf) keyed by (0-based frame, id)."""
+def read_keypoints(path: Path, frame_count: int, rejected: Counter) -> dict[tuple[int, int, int], np.ndarray]:
+    """keypoints.csv rows as float32 [2, 3] (left, right; x_px, y_px, conf) keyed by (0-based frame, id, ordinal).
+
+    The ordinal counts the rows of one (frame, id) in file order: 0 for a tracked row, 0, 1, 2 … for the untracked
+    rows (id -1) of a frame, which pair with that frame's untracked detections in the order detections.txt lists them.
+    """
     columns = ("ls_x", "ls_y", "ls_conf", "rs_x", "rs_y", "rs_conf")
-    out: dict[tuple[int, int], np.ndarray] = {}
+    out: dict[tuple[int, int, int], np.ndarray] = {}
+    seen: Counter = Counter()
     with path.open(newline="") as handle:
         for row in csv.DictReader(handle):
             try:
@@ -132,7 +142,8 @@ def read_keypoints(path: Path, frame_count: int, rejected: Counter) -> dict[tupl
             if not (0 <= frame < frame_count) or not _finite(values):
                 rejected["keypoints.csv"] += 1
                 continue
-            out[(frame, track)] = np.array(values, np.float32).reshape(2, 3)
+            out[(frame, track, seen[(frame, track)])] = np.array(values, np.float32).reshape(2, 3)
+            seen[(frame, track)] += 1
     return out
 
 
@@ -162,7 +173,7 @@ class Recording:
         if not folder.is_dir():
             raise RecordingError(f"no recording folder at {folder}")
         rejected: Counter = Counter()
-        scene = _read_scene(folder / "scene.json")
+        scene = read_scene(folder / "scene.json")
         utc_ns = _read_frames_csv(folder / "frames.csv", rejected)
         if not (folder / "video.mp4").is_file() and not sorted((folder / "frames").glob("*.png")):
             raise RecordingError(f"{folder} has neither video.mp4 nor frames/*.png")
@@ -191,10 +202,12 @@ class Recording:
         return ImageSequenceSource(paths, self.frame_utc_ns[: len(paths)])
 
 
-def _attach(frame: int, detections: Detections, keypoints: dict[tuple[int, int], np.ndarray]) -> Detections:
+def _attach(frame: int, detections: Detections, keypoints: dict[tuple[int, int, int], np.ndarray]) -> Detections:
     shoulders = np.zeros((len(detections), 2, 3), np.float32)
+    ordinal: Counter = Counter()
     for row, track in enumerate(detections.track_id):
-        found = keypoints.get((frame, int(track)))
+        found = keypoints.get((frame, int(track), ordinal[int(track)]))
+        ordinal[int(track)] += 1
         if found is not None:
             shoulders[row] = found
     return detections.with_shoulders(shoulders)

@@ -1,5 +1,5 @@
-"""Opening one SealedBatch of a verified grant (pure): authenticate, decrypt, decode with the phone
-SDK's codec, and check that what came out is what the grant allows (docs/protocol.md, "The IMU stream")."""
+"""Opening one SealedBatch of a verified grant (pure): authenticate, decrypt, decode with the shared
+codec (``shared_proto.batch``), and check that what came out is what the grant allows (docs/protocol.md, "The IMU stream")."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from google.protobuf.message import DecodeError
-from phone_sdk.batch import MAX_BATCH_SAMPLES, BatchDecodeError, decode_batch
-from phone_sdk.consent import ConsentError, open_sealed_batch
+from shared_proto.batch import MAX_BATCH_SAMPLES, BatchDecodeError, decode_batch
 from rendezvous.v1 import common_pb2, imu_pb2
 from shared_proto.contract import NONCE_BYTES
+from shared_proto.sealing import SealError, open_sealed_batch
 
 from vehicle_sdk.imu_window import IMU_CHANNELS
 from vehicle_sdk.receiver.consent import VerifiedGrant
@@ -50,7 +50,7 @@ def parse_sealed_batch(payload: bytes) -> imu_pb2.SealedBatch:
 
 
 def _decoded_arrays(batch: imu_pb2.ImuBatch) -> tuple[np.ndarray, np.ndarray]:
-    """(samples [n, 6], is_gap [n]) of an ImuBatch, through the phone SDK's one codec."""
+    """(samples [n, 6], is_gap [n]) of an ImuBatch, through the one codec of both sides."""
     decoded = decode_batch(batch)
     samples = np.zeros((batch.sample_count, IMU_CHANNELS), dtype=np.float64)
     if decoded.acceleration_mps2 is not None:
@@ -78,10 +78,10 @@ def open_batch(
     if len(sealed.nonce) != NONCE_BYTES:
         raise Rejected(RejectReason.GARBAGE, f"nonce is {len(sealed.nonce)} bytes")
     try:
-        # The phone SDK's one implementation of the envelope: authenticate (ride, grant and sequence
+        # The one implementation of the envelope (shared_proto.sealing): authenticate (ride, grant and sequence
         # bound in), decrypt, parse, and check the inner sequence against the outer one.
         batch = open_sealed_batch(sealed, grant.batch_key, grant.ride_id)
-    except ConsentError as error:
+    except SealError as error:
         raise Rejected(RejectReason.TAMPERED, str(error)) from error
     if batch.sample_period_ns != period_ns:
         raise Rejected(RejectReason.MALFORMED_BATCH, f"sample period {batch.sample_period_ns} ns, expected {period_ns}")

@@ -27,10 +27,11 @@ from shared_proto.contract import (
     SEAL_CLOCK_REPLY,
     SEAL_MATCH,
 )
+from shared_proto.grant_id import GrantId, InvalidGrantIdError
 from shared_proto.keys import PREFIX, grant_id_hex, ride_tag
 from shared_proto.sealing import SealError, open_sealed, seal_bytes
 
-from vehicle_sdk.imu_window import WINDOW_SAMPLES, ImuWindow, imu_window
+from vehicle_sdk.imu_window import ENCODER_IMU_SAMPLES, ImuWindow, imu_window
 from vehicle_sdk.receiver.batches import OpenedBatch, open_batch, parse_sealed_batch
 from vehicle_sdk.receiver.clock_offset import ClockExchange, ClockExchangeError, ClockOffset, ClockOffsetEstimator
 from vehicle_sdk.receiver.consent import (
@@ -42,7 +43,7 @@ from vehicle_sdk.receiver.consent import (
 )
 from vehicle_sdk.receiver.imu_buffer import DEFAULT_CAPACITY_SAMPLES, DEFAULT_PERIOD_NS, ImuBuffer
 from vehicle_sdk.receiver.rejections import LOGGER, RejectionLog, RejectReason, Rejected
-from vehicle_sdk.receiver.results import sign_match_result
+from vehicle_sdk.receiver.result_signing import sign_match_result
 from vehicle_sdk.receiver.sequence_window import DEFAULT_REORDER_TOLERANCE_STEPS, SequenceWindow
 from vehicle_sdk.receiver.tombstones import Tombstone, TombstoneStore
 from vehicle_sdk.vehicle_keys import VehicleKeys
@@ -185,11 +186,6 @@ DeletionCallback = Callable[[str, bytes, DeletionReason], None]
 BatchCallback = Callable[[str, bytes, OpenedBatch], None]
 
 
-def is_grant_hex(text: str) -> bool:
-    """Whether a key chunk names a grant: 32 lowercase hex characters."""
-    return len(text) == 32 and all(c in "0123456789abcdef" for c in text)
-
-
 class ReceiverCore:
     """Grants, buffers and clock estimates for the rides a vehicle follows.
 
@@ -268,17 +264,20 @@ class ReceiverCore:
                 ride = self._rides.get(ride_id)
                 if ride is None:
                     raise Rejected(RejectReason.UNKNOWN_GRANT, "ride not followed")
-                if not is_grant_hex(grant_hex):
-                    raise Rejected(RejectReason.BAD_KEY, "key names no grant id")
+                try:
+                    grant_id = GrantId.from_hex(grant_hex)
+                except InvalidGrantIdError:
+                    raise Rejected(RejectReason.BAD_KEY, "key names no grant id") from None
                 message = parse_consent_message(payload)
                 if message.WhichOneof("body") == "sealed_grant":
-                    return self._grant(ride_id, ride, grant_hex, message.sealed_grant, now_utc_ns)
+                    return self._grant(ride_id, ride, grant_id, message.sealed_grant, now_utc_ns)
                 return self._revoke(ride_id, ride, grant_hex, message.sealed_revocation, now_utc_ns)
         except Rejected as rejection:
             self._reject(rejection, ride_id, "grant", grant_hex)
             return None
 
-    def _grant(self, ride_id: str, ride: _RideState, grant_hex: str, sealed: bytes, now_utc_ns: int) -> str | None:
+    def _grant(self, ride_id: str, ride: _RideState, grant_id: GrantId, sealed: bytes, now_utc_ns: int) -> str | None:
+        grant_hex = grant_id.hex()
         existing = ride.grants.get(grant_hex)
         if existing is not None and existing.sealed_grant == sealed:
             return None
@@ -290,7 +289,7 @@ class ReceiverCore:
         if refused is not None and refused[0] == digest:
             raise Rejected(refused[1], "the same sealed grant was refused before")
         try:
-            signed = open_signed_grant(sealed, self.vehicle, ride_id, bytes.fromhex(grant_hex))
+            signed = open_signed_grant(sealed, self.vehicle, ride_id, bytes(grant_id))
             if existing is not None:
                 if existing.grant.grant_bytes == signed.grant:
                     return None
@@ -477,7 +476,7 @@ class ReceiverCore:
             # The deletion itself has happened; only its memory across a restart is lost. Say so loudly.
             LOGGER.exception('{"event": "tombstone_write_failed", "grant": "%s"}', grant_hex)
 
-    def mark_final_match(self, ride_id: str, grant_id: bytes, now_utc_ns: int) -> None:
+    def mark_final_match(self, ride_id: str, grant_id: GrantId | bytes, now_utc_ns: int) -> None:
         """The rendezvous is decided: delete the grant's IMU ``retain_after_final_match_ns`` from now."""
         with self._lock:
             state = self._state(ride_id, grant_id)
@@ -513,7 +512,7 @@ class ReceiverCore:
         return deleted
 
     # -- queries -------------------------------------------------------------------------------
-    def _state(self, ride_id: str, grant_id: bytes) -> _GrantState | None:
+    def _state(self, ride_id: str, grant_id: GrantId | bytes) -> _GrantState | None:
         ride = self._rides.get(ride_id)
         return None if ride is None else ride.grants.get(grant_id_hex(grant_id))
 
@@ -537,26 +536,26 @@ class ReceiverCore:
             ride = self._rides.get(ride_id)
             return ride is not None and (grant_hex in ride.grants or grant_hex in ride.tombstones)
 
-    def accepted_batches(self, ride_id: str, grant_id: bytes) -> int:
+    def accepted_batches(self, ride_id: str, grant_id: GrantId | bytes) -> int:
         """How many batches of a held grant were accepted (0 if not held)."""
         with self._lock:
             state = self._state(ride_id, grant_id)
             return 0 if state is None else state.batches_accepted
 
-    def reset_clock(self, ride_id: str, grant_id: bytes) -> None:
+    def reset_clock(self, ride_id: str, grant_id: GrantId | bytes) -> None:
         """Forget a grant's clock exchanges (its phone left: a phone that comes back may run another clock)."""
         with self._lock:
             state = self._state(ride_id, grant_id)
             if state is not None:
                 state.clock = ClockOffsetEstimator(self.limits.clock_history)
 
-    def clock_offset(self, ride_id: str, grant_id: bytes) -> ClockOffset | None:
+    def clock_offset(self, ride_id: str, grant_id: GrantId | bytes) -> ClockOffset | None:
         """The phone-minus-vehicle clock estimate of a grant's phone, or None."""
         with self._lock:
             state = self._state(ride_id, grant_id)
             return None if state is None else state.clock.estimate()
 
-    def buffered_samples(self, ride_id: str, grant_id: bytes) -> tuple:
+    def buffered_samples(self, ride_id: str, grant_id: GrantId | bytes) -> tuple:
         """(``utc_ns`` [M] phone clock, ``samples`` [M, 6], ``is_gap`` [M]) held for a grant; empty if none."""
         with self._lock:
             state = self._state(ride_id, grant_id)
@@ -566,7 +565,7 @@ class ReceiverCore:
             return state.buffer.series()
 
     def imu_window(
-        self, ride_id: str, grant_id: bytes, t0_utc_ns: int, t1_utc_ns: int, n_samples: int = WINDOW_SAMPLES
+        self, ride_id: str, grant_id: GrantId | bytes, t0_utc_ns: int, t1_utc_ns: int, n_samples: int = ENCODER_IMU_SAMPLES
     ) -> ReceivedImuWindow | None:
         """The grant's IMU over the vehicle-clock interval [t0, t1] resampled to ``n_samples``; None if not held."""
         with self._lock:

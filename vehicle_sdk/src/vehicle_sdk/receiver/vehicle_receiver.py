@@ -4,7 +4,7 @@ It owns one Zenoh session and the vehicle's keys. For every ride it follows it s
 ride's grants and phone liveliness (under the ride's tag, never its id), and to the sealed batches of
 each grant it holds (so Zenoh never even delivers the batches of grants to other vehicles), declares
 the vehicle's own liveliness token, fetches grants and batch history a late start missed, probes each
-phone's clock, enforces retention, and puts sealed, signed MatchResults.
+phone's clock, enforces retention, and puts sealed, signed MatchResults and ShowRequests.
 
 No query ever waits on a peer: every get is asynchronous (its replies are handled on Zenoh's
 threads as they come, and Zenoh ends it at its timeout), and there is at most one grant query per
@@ -24,10 +24,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
-from phone_sdk.zenoh_config import session_config
+from shared_proto.zenoh_config import config_of
 from rendezvous.v1 import booking_pb2, common_pb2, match_pb2
 from shared_proto.booking import TicketError, booking_key_from_text
 from shared_proto.contract import MAX_MESSAGE_BYTES
+from shared_proto.grant_id import GrantId, InvalidGrantIdError
+from shared_proto.show import seal_show_request
 from shared_proto.keys import (
     check_id,
     clock_key,
@@ -35,10 +37,11 @@ from shared_proto.keys import (
     imu_key,
     match_key,
     ride_wildcard,
+    show_key,
     vehicle_alive_key,
 )
 
-from vehicle_sdk.imu_window import WINDOW_SAMPLES
+from vehicle_sdk.imu_window import ENCODER_IMU_SAMPLES
 from vehicle_sdk.receiver.batches import OpenedBatch
 from vehicle_sdk.receiver.clock_offset import ClockOffset
 from vehicle_sdk.receiver.core import (
@@ -47,15 +50,15 @@ from vehicle_sdk.receiver.core import (
     DeletionReason,
     ReceivedImuWindow,
     ReceiverCore,
-    is_grant_hex,
     parse_key,
 )
 from vehicle_sdk.receiver.debug_recording import DebugRecorder
 from vehicle_sdk.receiver.rejections import LOGGER, RejectionLog, RejectReason, Rejected
+from vehicle_sdk.receiver.show_requests import DEFAULT_LEAD_NS, ShowSequences, build_show_request
 from vehicle_sdk.receiver.tombstones import TombstoneStore
 from vehicle_sdk.vehicle_keys import VehicleKeys
 
-PresenceCallback = Callable[[str, str, bool], None]
+PresenceCallback = Callable[[str, GrantId, bool], None]
 BookingKeyInput = str | booking_pb2.BookingPublicKey
 
 
@@ -103,9 +106,9 @@ class VehicleReceiverOptions:
     max_presence_per_ride: int = 64
     debug_recording_dir: Path | None = None
     log_lines_per_second: float = 20.0
-    on_batch: Callable[[str, bytes, OpenedBatch], None] | None = None
+    on_batch: Callable[[str, GrantId, OpenedBatch], None] | None = None
     on_presence: PresenceCallback | None = None
-    on_deleted: Callable[[str, bytes, DeletionReason], None] | None = None
+    on_deleted: Callable[[str, GrantId, DeletionReason], None] | None = None
     now_utc_ns: Callable[[], int] = time.time_ns
 
     def __post_init__(self) -> None:
@@ -117,14 +120,7 @@ class VehicleReceiverOptions:
 
     def zenoh_config(self) -> zenoh.Config:
         """The session's Zenoh config (the settings of ../shared/notes/zenoh.md over the file, if any)."""
-        return session_config(
-            mode=self.mode,
-            listen=self.listen_endpoints,
-            connect=self.connect_endpoints,
-            lease_ms=self.lease_ms,
-            multicast_scouting=self.multicast_scouting,
-            config_file=self.zenoh_config_file,
-        )
+        return config_of(self)
 
 
 def _call_app(callback: Callable | None, *args: object) -> None:
@@ -171,6 +167,7 @@ class VehicleReceiver:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._probe_ids = itertools.count(1)
+        self._show_sequences = ShowSequences()
         # Queries in flight by what they are for, ("history" | "clock", ride_id, grant_hex) -> their claim.
         self._in_flight: dict[tuple[str, str, str], object] = {}
         self._session = zenoh.open(options.zenoh_config())
@@ -283,9 +280,13 @@ class VehicleReceiver:
 
     def _on_alive_sample(self, sample: zenoh.Sample) -> None:
         found = self._ride_of(str(sample.key_expr), "alive")
-        if found is None or not is_grant_hex(found[1]):
+        if found is None:
             return
         ride_id, grant_hex = found
+        try:
+            grant_id = GrantId.from_hex(grant_hex)
+        except InvalidGrantIdError:
+            return  # a vehicle's token (alive/v{tag}) or junk
         held_grants = {grant.grant_id.hex() for grant in self.core.grants(ride_id)}  # before this adapter's lock
         held = grant_hex in held_grants
         present = sample.kind == zenoh.SampleKind.PUT
@@ -303,13 +304,13 @@ class VehicleReceiver:
             grant_hex,
         )
         if not present:
-            self.core.reset_clock(ride_id, bytes.fromhex(grant_hex))
+            self.core.reset_clock(ride_id, grant_id)
         elif held:
             # A phone that comes back may have published history while the link was down.
             self._start_history(ride_id, grant_hex)
         elif not self.core.is_known(ride_id, grant_hex):
             self._query_grants(ride_id)
-        _call_app(self.options.on_presence, ride_id, grant_hex, present)
+        _call_app(self.options.on_presence, ride_id, grant_id, present)
 
     def _make_room(self, ride_id: str, handles: _RideHandles, grant_hex: str, held_grants: set[str]) -> None:
         """Keep the presence table within its bound: drop phones that left, then the oldest token of a grant
@@ -402,7 +403,7 @@ class VehicleReceiver:
             if reply.ok is not None:
                 self._imu(str(reply.ok.key_expr), reply.ok.payload, from_history=True)
 
-        self._get(imu_key(ride_id, bytes.fromhex(grant_hex)), on_reply, release)
+        self._get(imu_key(ride_id, GrantId.from_hex(grant_hex)), on_reply, release)
 
     def _subscribe_batches(self, ride_id: str, grant_hex: str) -> None:
         if not self._holds(ride_id, grant_hex):
@@ -411,7 +412,7 @@ class VehicleReceiver:
             handles = self._rides.get(ride_id)
             if handles is not None and grant_hex not in handles.batch_subscribers:
                 handles.batch_subscribers[grant_hex] = self._session.declare_subscriber(
-                    imu_key(ride_id, bytes.fromhex(grant_hex)), self._on_imu_sample
+                    imu_key(ride_id, GrantId.from_hex(grant_hex)), self._on_imu_sample
                 )
         if not self._holds(ride_id, grant_hex):
             # Deleted meanwhile (its deletion may have run before the subscriber was there to undeclare).
@@ -469,7 +470,7 @@ class VehicleReceiver:
                 self._recorder.record(ride_id, grant_id, batch)
             except OSError:
                 LOGGER.exception('{"event": "debug_recording_failed", "grant": "%s"}', grant_id.hex())
-        _call_app(self.options.on_batch, ride_id, grant_id, batch)
+        _call_app(self.options.on_batch, ride_id, GrantId(grant_id), batch)
 
     def _deleted(self, ride_id: str, grant_id: bytes, reason: DeletionReason) -> None:
         LOGGER.info('{"event": "deleted", "ride_id": "%s", "grant": "%s", "reason": "%s"}', ride_id, grant_id.hex(), reason.value)
@@ -480,7 +481,7 @@ class VehicleReceiver:
             subscriber = handles.batch_subscribers.pop(grant_id.hex(), None) if handles is not None else None
         if subscriber is not None:
             subscriber.undeclare()
-        _call_app(self.options.on_deleted, ride_id, grant_id, reason)
+        _call_app(self.options.on_deleted, ride_id, GrantId(grant_id), reason)
 
     # -- what the matcher and the app use -----------------------------------------------------
     def _holds(self, ride_id: str, grant_hex: str) -> bool:
@@ -491,11 +492,11 @@ class VehicleReceiver:
         with self._lock:
             return list(self._rides)
 
-    def grants(self, ride_id: str | None = None) -> list[bytes]:
+    def grants(self, ride_id: str | None = None) -> list[GrantId]:
         """Ids of the grants held (valid, not revoked, not expired)."""
-        return [grant.grant_id for grant in self.core.grants(ride_id)]
+        return [GrantId(grant.grant_id) for grant in self.core.grants(ride_id)]
 
-    def phone_present(self, ride_id: str, grant_id: bytes) -> bool:
+    def phone_present(self, ride_id: str, grant_id: GrantId | bytes) -> bool:
         """Whether the phone of ``grant_id`` currently holds its liveliness token."""
         with self._lock:
             handles = self._rides.get(ride_id)
@@ -506,12 +507,12 @@ class VehicleReceiver:
         with self._lock:
             return len(self._in_flight) + sum(h.grant_query_in_flight for h in self._rides.values())
 
-    def clock_offset(self, ride_id: str, grant_id: bytes) -> ClockOffset | None:
+    def clock_offset(self, ride_id: str, grant_id: GrantId | bytes) -> ClockOffset | None:
         """The phone-minus-vehicle clock offset of a grant's phone, with its uncertainty; None before the first probe."""
         return self.core.clock_offset(ride_id, grant_id)
 
     def imu_window(
-        self, ride_id: str, grant_id: bytes, t0_utc_ns: int, t1_utc_ns: int, n_samples: int = WINDOW_SAMPLES
+        self, ride_id: str, grant_id: GrantId | bytes, t0_utc_ns: int, t1_utc_ns: int, n_samples: int = ENCODER_IMU_SAMPLES
     ) -> ReceivedImuWindow | None:
         """The grant's IMU over [t0, t1] on the vehicle's clock (camera frame stamps), resampled; gaps reported."""
         return self.core.imu_window(ride_id, grant_id, t0_utc_ns, t1_utc_ns, n_samples)
@@ -523,7 +524,7 @@ class VehicleReceiver:
     def publish_result(
         self,
         ride_id: str,
-        grant_id: bytes,
+        grant_id: GrantId | bytes,
         decision: int,
         *,
         track_id: int = 0,
@@ -540,6 +541,7 @@ class VehicleReceiver:
         grant's IMU is deleted ``limits.retain_after_final_match_ns`` later. Raises KeyError when the
         grant is not held (revoked, expired or never granted): no result about it may go out.
         """
+        grant_id = bytes(GrantId.of(grant_id))
         with self._lock:
             if ride_id not in self._rides:
                 raise KeyError(f"ride {ride_id} is not followed")
@@ -557,3 +559,44 @@ class VehicleReceiver:
         completed, payload = self.core.next_result(result, now_utc_ns, final)
         self._session.put(match_key(ride_id, grant_id), payload, congestion_control=zenoh.CongestionControl.BLOCK)
         return completed
+
+    def send_show_request(
+        self,
+        ride_id: str,
+        grant_id: GrantId | bytes,
+        beat_offsets_ms,
+        kind: int = match_pb2.GESTURE_KIND_RAISE,
+        *,
+        start_utc_ns: int | None = None,
+        deadline_utc_ns: int | None = None,
+    ) -> match_pb2.ShowRequest:
+        """Ask the grant's phone to prompt a gesture: sign, seal and put a ShowRequest on ``show/{grant_id}``;
+        returns the request as sent (its nonce, sequence, start and deadline).
+
+        ``beat_offsets_ms``: the rhythm, ms after the start, the first 0 (``vehicle_sdk.gesture.random_rhythm``);
+        ``kind`` a ``rendezvous.v1.GestureKind``. The start (vehicle clock, UTC ns) defaults to now plus
+        ``DEFAULT_LEAD_NS``, the deadline to the last beat plus ``ANSWER_ALLOWANCE_NS``. The phone prompts its
+        rider at most once every few seconds (10 s by default) and drops the requests in between. Raises KeyError
+        when the grant is not held (no request may go to a phone whose grant is gone), ``ValueError`` for a
+        rhythm the protocol does not allow.
+        """
+        grant_id = bytes(GrantId.of(grant_id))
+        grants = self.core.grants(ride_id)
+        grant = next((held for held in grants if held.grant_id == grant_id), None)
+        if grant is None:
+            raise KeyError(f"grant {grant_id.hex()} of ride {ride_id} is not held")
+        self._show_sequences.forget_except({(held.ride_id, held.grant_id) for held in self.core.grants()})
+        now_utc_ns = self.options.now_utc_ns()
+        request = build_show_request(
+            ride_id,
+            grant_id,
+            self.keys.vehicle_id,
+            beat_offsets_ms,
+            kind,
+            start_utc_ns=now_utc_ns + DEFAULT_LEAD_NS if start_utc_ns is None else start_utc_ns,
+            deadline_utc_ns=deadline_utc_ns,
+            sequence=self._show_sequences.next(ride_id, grant_id, now_utc_ns),
+        )
+        payload = seal_show_request(request, self.keys.signing_private_key, grant.batch_key)
+        self._session.put(show_key(ride_id, grant_id), payload, congestion_control=zenoh.CongestionControl.BLOCK)
+        return request

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import onnxruntime as ort
 
 from vehicle_sdk.perception.detectors import non_max_suppression
 from vehicle_sdk.perception.onnx_session import open_session
@@ -54,6 +55,17 @@ def converted_model_path() -> Path:
     return cache_dir() / f"ssdlite_person_{digest}.onnx"
 
 
+def open_converted(path: Path, setup_module: str, threads: int) -> tuple[ort.InferenceSession, str]:
+    """An onnxruntime session on a converted model and its input's name; a missing file says which
+    ``vehicle_sdk.perception.detectors`` module makes it."""
+    if not Path(path).is_file():
+        raise DetectorModelMissing(
+            f"{path} does not exist: run `python -m vehicle_sdk.perception.detectors.{setup_module}` (make setup does)"
+        )
+    session = open_session(Path(path), threads)
+    return session, session.get_inputs()[0].name
+
+
 @dataclass(frozen=True)
 class SsdLiteOptions:
     """Settings of :class:`SsdLiteDetector`.
@@ -62,7 +74,8 @@ class SsdLiteOptions:
         min_confidence: detections below this are dropped. 0.15 was chosen on the real clips: against 0.3 it
             raised tracked recall by 0.05–0.27 with precision still 0.92–1.0 (docs/perception.md).
         tiles: 1 runs the whole frame; 2 also runs the left and right 60 % of the frame, for small people
-            (3 runs of the network per frame).
+            (3 runs of the network per frame); 4 also runs a 2x2 grid of overlapping tiles, each 60 % of
+            the frame's width and height (5 runs).
         nms_iou: IoU above which overlapping boxes (from tiles) are merged.
         threads: onnxruntime intra-op threads.
         model_path: an ONNX file to use instead of the cached conversion.
@@ -75,20 +88,26 @@ class SsdLiteOptions:
     model_path: Path | None = None
 
 
+def tile_windows(width: int, height: int, tiles: int) -> list[tuple[int, int, int, int]]:
+    """The (left, top, right, bottom) windows run besides the whole frame: none for 1 tile, the left and
+    right 60 % for 2, a 2x2 grid of 60 % x 60 % windows (overlapping by 20 %) for 4."""
+    tile_w, tile_h = int(round(width * 0.6)), int(round(height * 0.6))
+    if tiles == 2:
+        return [(left, 0, left + tile_w, height) for left in (0, width - tile_w)]
+    if tiles == 4:
+        return [(left, top, left + tile_w, top + tile_h) for top in (0, height - tile_h) for left in (0, width - tile_w)]
+    return []
+
+
 class SsdLiteDetector:
     """The default :class:`~vehicle_sdk.perception.detectors.PersonDetector`."""
 
     def __init__(self, options: SsdLiteOptions | None = None) -> None:
         self.options = options or SsdLiteOptions()
-        if self.options.tiles not in (1, 2):
-            raise ValueError("tiles must be 1 or 2")
-        path = self.options.model_path or converted_model_path()
-        if not Path(path).is_file():
-            raise DetectorModelMissing(
-                f"{path} does not exist: run `python -m vehicle_sdk.perception.detectors.setup_ssdlite` (make setup does)"
-            )
-        self._session = open_session(Path(path), self.options.threads)
-        self._input = self._session.get_inputs()[0].name
+        if self.options.tiles not in (1, 2, 4):
+            raise ValueError("tiles must be 1, 2 or 4")
+        self._session, self._input = open_converted(self.options.model_path or converted_model_path(),
+                                                    "setup_ssdlite", self.options.threads)
 
     def _run(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         height, width = image_bgr.shape[:2]
@@ -103,13 +122,10 @@ class SsdLiteDetector:
     def detect(self, frame: Frame) -> Detections:
         image = frame.image_bgr
         parts = [self._run(image)]
-        if self.options.tiles == 2:
-            width = image.shape[1]
-            tile = int(round(width * 0.6))
-            for left in (0, width - tile):
-                xyxy, score = self._run(image[:, left : left + tile])
-                xyxy[:, [0, 2]] += left
-                parts.append((xyxy, score))
+        for left, top, right, bottom in tile_windows(image.shape[1], image.shape[0], self.options.tiles):
+            xyxy, score = self._run(image[top:bottom, left:right])
+            xyxy += np.float32([left, top, left, top])
+            parts.append((xyxy, score))
         xyxy = np.concatenate([p[0] for p in parts])
         score = np.concatenate([p[1] for p in parts])
         keep = non_max_suppression(xyxy, score, self.options.nms_iou)

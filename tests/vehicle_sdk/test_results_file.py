@@ -3,7 +3,7 @@ import json
 import pytest
 
 from vehicle_sdk.matching import Decision
-from vehicle_sdk.results import ResultsFormatError, WindowResult, read_results, write_results
+from vehicle_sdk.results_file import ResultsFormatError, WindowResult, read_results, write_results
 
 
 def _result(**overrides) -> WindowResult:

@@ -1,4 +1,4 @@
-"""The offline results format of DESIGN.md: one JSON object a line, one line per device per window."""
+"""The offline results format of docs/contracts.md: one JSON object a line, one line per device per window."""
 
 from __future__ import annotations
 
@@ -30,10 +30,10 @@ class WindowResult:
         confidence: probability that ``track_id`` carries the phone, [0, 1].
         distances: embedding distance of every candidate track in the window.
         overlaps: largest box overlap (IoU) of every candidate with another track in the window, the
-            reason a near track may be left ``uncertain`` (an addition to DESIGN.md's keys, written as
+            reason a near track may be left ``uncertain`` (an addition to the design notes' keys, written as
             ``overlap_iou``; optional when read, lines without it read as no overlaps).
         acceleration_std_mps2: the phone's std of |a| over the window (m/s²), what the still-phone
-            rule of :mod:`vehicle_sdk.matching.evidence` reads (an addition to DESIGN.md's keys;
+            rule of :mod:`vehicle_sdk.matching.evidence` reads (an addition to the design notes' keys;
             ``None`` where no IMU was held, and lines without it read as not known).
     """
 
@@ -49,7 +49,7 @@ class WindowResult:
     acceleration_std_mps2: float | None = None
 
     def to_json(self) -> dict:
-        """The line's JSON object, keys as DESIGN.md names them."""
+        """The line's JSON object, keys as docs/contracts.md names them."""
         return {
             "device": self.device,
             "window_start_frame": self.window_start_frame,
