@@ -15,8 +15,8 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from phone_sdk.recording import write_recording_csv
-from phone_sdk.samples import physical_acceleration_to_core_motion_g
+from shared_proto.imu.recording import write_recording_csv
+from shared_proto.imu.samples import physical_acceleration_to_core_motion_g
 from vehicle_sdk.features import PerceptionLog, PerceptionLogBuilder
 from vehicle_sdk.perception.recording import write_frames_csv
 

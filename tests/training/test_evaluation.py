@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from training.evaluation import bucket_of, markdown_table, random_guess, score
+from training.evaluation import random_guess, score
+from vehicle_sdk.evaluation import bucket_of, format_table
 
 
 def _perfect(windows):
@@ -52,7 +53,7 @@ def test_mismatched_distances_are_rejected(synthetic_windows):
 
 def test_markdown_table_has_the_paper_columns(synthetic_windows):
     windows = synthetic_windows(count=30)
-    text = markdown_table({"ours": score(windows, _perfect(windows)), "random guess": random_guess(windows)})
-    assert text.splitlines()[0] == "| method | N=2 | N=3 | N=4 | N=5 | N≥6 | mean N=2..5 |"
-    assert "| ours | 1.000 | 1.000 | 1.000 | 1.000 | – | 1.000 |" in text
-    assert text.splitlines()[-1].startswith("| samples |")
+    text = format_table({"ours": score(windows, _perfect(windows)), "random guess": random_guess(windows)})
+    assert text.splitlines()[0] == "| method | N=2 | N=3 | N=4 | N=5 | N=6+ | mean N=2..5 |"
+    assert "| ours | 1.000 | 1.000 | 1.000 | 1.000 | — | 1.000 |" in text
+    assert text.splitlines()[-1].startswith("| windows |")

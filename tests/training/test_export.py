@@ -82,3 +82,53 @@ def test_the_vehicle_runtime_loads_the_export_and_gives_the_same_distances(expor
     vehicle = runtime.Encoders.load(folder, precision="fp32")
     embeddings = embed_windows(OnnxEncoders(folder / IMU_FP32, folder / VISUAL_FP32), windows, checkpoint.normalisation)
     np.testing.assert_allclose(vehicle.embed_imu(windows.imu_window(0)), embeddings.imu[0], atol=1e-5)
+
+
+def _tracks(frames: int, rng):
+    from vehicle_sdk.features import TrackWindow
+
+    return [TrackWindow(0, track_id, rng.normal(size=(rows, frames, 2)).astype(np.float32),
+                        rng.uniform(20, 100, size=(frames, 2)).astype(np.float32),
+                        rng.normal(size=(frames, 4)).astype(np.float32), np.ones(frames, bool), np.arange(rows))
+            for track_id, rows in ((1, 3), (2, 5), (3, 1))]
+
+
+@pytest.mark.parametrize("precision", ["fp32", "int8"])
+def test_the_vehicle_runs_the_exported_visual_encoder_split_with_the_same_embeddings(exported, precision):
+    """The flow part per superpixel row plus the body part once per person is the whole graph's track mean."""
+    folder, _, _, windows = exported
+    split = runtime.Encoders.load(folder, precision)
+    assert split.sessions.split
+    whole = runtime.Encoders(split.card, runtime.OnnxEncoders(
+        folder / split.card["files"]["imu_encoder"][precision], folder / split.card["files"]["visual_encoder"][precision],
+        split_visual=False), precision, folder)
+    assert not whole.sessions.split
+    tracks = _tracks(windows.frames, np.random.default_rng(5))
+    np.testing.assert_allclose(split.embed_tracks(tracks), whole.embed_tracks(tracks), atol=1e-5)
+    imu = np.random.default_rng(6).normal(size=(2, 3 * windows.frames, 6)).astype(np.float32)
+    both = split.distances_by_phone({"a": imu[0], "b": imu[1]}, tracks)
+    for phone, samples in zip("ab", imu):
+        alone = whole.distances(samples, tracks)
+        assert both[phone].keys() == alone.keys()
+        np.testing.assert_allclose(list(both[phone].values()), list(alone.values()), rtol=1e-5)
+
+
+def test_static_qdq_leaves_the_lstms_in_fp32(exported, tmp_path):
+    """Why export keeps dynamic quantisation: onnxruntime's QDQ has no LSTM, so static int8 quantises only the
+    Conv and the sums after the LSTMs (BENCHMARKS.md, engine cost per window)."""
+    import onnx
+
+    from training.export import quantise
+
+    folder, _, _, windows = exported
+    rng = np.random.default_rng(7)
+    feeds = [{"flow": rng.normal(size=(4, windows.frames, 2)).astype(np.float32),
+              "shoulders": rng.normal(size=(4, windows.frames, 4)).astype(np.float32),
+              "box_size": rng.normal(size=(4, windows.frames, 2)).astype(np.float32)} for _ in range(2)]
+    with pytest.raises(ValueError):
+        quantise(folder / VISUAL_FP32, tmp_path / "static.onnx", "static-qdq")
+    ops = [n.op_type for n in onnx.load(str(quantise(folder / VISUAL_FP32, tmp_path / "static.onnx", "static-qdq",
+                                                     feeds))).graph.node]
+    assert ops.count("LSTM") == 3 and "QuantizeLinear" in ops
+    dynamic = [n.op_type for n in onnx.load(str(folder / VISUAL_INT8)).graph.node]
+    assert dynamic.count("DynamicQuantizeLSTM") == 3 and "LSTM" not in dynamic

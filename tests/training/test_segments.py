@@ -6,9 +6,10 @@ import json
 import numpy as np
 import pytest
 from vehicle_sdk.features import FeatureOptions, window_starts
+from vehicle_sdk.track_truth import read_carriers
 
 from training.config import WindowConfig
-from training.segments import carrier_in_window, padded_imu_times, read_carriers, recording_windows
+from training.segments import carrier_in_window, padded_imu_times, recording_windows
 from training.windows import WindowSet
 
 FRAMES = 260

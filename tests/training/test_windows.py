@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from training.config import WindowConfig
-from training.windows import TrackFeatures, Window, WindowSet, acceleration_magnitude_std_mps2
+from training.windows import TrackFeatures, Window, WindowSet
 
 
 
@@ -30,7 +30,19 @@ def test_still_carrier_is_flagged_low_motion(make_window, tiny):
     rng = np.random.default_rng(0)
     windows = WindowSet.from_windows([make_window(rng, 3), make_window(rng, 3, still_carrier=True)], tiny)
     assert windows.sample_low_motion.tolist() == [False, True]
-    assert acceleration_magnitude_std_mps2(np.zeros((450, 6))) == 0.0
+
+
+def test_a_still_carrier_with_a_sample_that_is_not_finite_stays_low_motion(make_window, tiny):
+    """The vehicle's motion rule (shared_proto.imu.motion): a NaN row is no measurement, so it cannot make a
+    still phone count as moving (the old training copy took NaN's std and called the window moving)."""
+    rng = np.random.default_rng(0)
+    window = make_window(rng, 3, still_carrier=True)
+    device = next(iter(window.imu_by_device))
+    imu = window.imu_by_device[device].copy()
+    imu[tiny.margin_samples + 5, :3] = np.nan
+    window = Window(window.scene, window.start_frame, window.tracks, {**window.imu_by_device, device: imu},
+                    window.carrier_by_device)
+    assert WindowSet.from_windows([window], tiny).sample_low_motion.tolist() == [True]
 
 
 def test_tracks_without_superpixels_are_dropped_and_their_carrier_gives_no_sample(make_window, tiny):

@@ -1,5 +1,5 @@
 import numpy as np
-from phone_sdk.samples import gravity_g_from_attitude
+from shared_proto.imu.samples import gravity_g_from_attitude
 
 from training.sim.geometry import axis_angle, body_rate_radps, orthonormalise, quaternion_wxyz, rot_x, rot_z
 

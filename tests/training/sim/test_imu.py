@@ -1,6 +1,6 @@
 import numpy as np
-from phone_sdk.pipeline import process_recording
-from phone_sdk.recording import CoreMotionRecording
+from shared_proto.imu.pipeline import process_recording
+from shared_proto.imu.recording import CoreMotionRecording
 
 from training.sim.imu import PhoneClock, SensorErrors, random_clock, simulate_imu, true_motion
 from training.sim.phone import PhoneTrajectory

@@ -2,8 +2,8 @@ import json
 
 import cv2
 import numpy as np
-from phone_sdk.pipeline import process_csv
-from phone_sdk.recording import read_recording_csv
+from shared_proto.imu.pipeline import process_csv
+from shared_proto.imu.recording import read_recording_csv
 from vehicle_sdk.perception.recording import Recording
 
 from training.sim.scene import SceneOptions, SceneSummary, simulate_scene

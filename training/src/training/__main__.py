@@ -23,6 +23,9 @@ import json
 import sys
 from pathlib import Path
 
+from vehicle_sdk.perception.config import TRACKERS
+from vehicle_sdk.perception.pipeline import CAMERA_MOTION
+
 from training.augment import AugmentConfig
 from training.config import EncoderConfig, TrainConfig, WindowConfig
 
@@ -49,6 +52,15 @@ def _parser() -> argparse.ArgumentParser:
 
     features = commands.add_parser("features", help="run the vehicle SDK's front end on every scene without a cache")
     _data_arguments(features)
+    features.add_argument("--tracker", choices=TRACKERS, default="auto",
+                          help="the front end's tracker; bytetrack (or botsort) links every scene's boxes with ours "
+                               "(carriers are then found by overlap with identity boxes)")
+    features.add_argument("--workers", type=int, default=1, help="scenes processed at once")
+    features.add_argument("--camera-motion", choices=CAMERA_MOTION, default="none",
+                          help="the front end's --camera-motion (take the background's flow out of each person's)")
+    features.add_argument("--detector", default="auto",
+                          help="the front end's --detector: auto uses the folder's boxes; a detector name (e.g. movenet) "
+                               "runs it on the pixels, the end-to-end path (use --features to keep both caches)")
 
     windows = commands.add_parser("windows", help="cut every split into windows and print the counts")
     _data_arguments(windows)
@@ -101,6 +113,9 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--ablation-epochs", type=int, default=10, help="epochs of each ablation retraining")
     evaluate.add_argument("--baseline-epochs", type=int, default=10, help="epochs of baselines 5 and 6")
     evaluate.add_argument("--report", type=Path, default=None, help="write the markdown tables here (and .json beside)")
+    evaluate.add_argument("--cross-world", type=Path, nargs="*", default=[], metavar="RECORDINGS",
+                          help="recordings of worlds the checkpoint was not trained on: the same tables on each one's "
+                               "test split (feature caches inside each recording folder)")
 
     exporting = commands.add_parser("export", help="ONNX fp32 + int8 and the model card, measured on the test split")
     _data_arguments(exporting)
@@ -125,11 +140,12 @@ def main(argv: list[str] | None = None) -> int:
     paths = commands.DataPaths(args.recordings, args.features, args.cache)
     progress = not args.quiet
     if args.command == "features":
-        print(json.dumps(commands.run_features(paths, progress), indent=1))
+        print(json.dumps(commands.run_features(paths, progress, args.tracker, args.workers, args.camera_motion,
+                                             args.detector), indent=1))
     elif args.command == "windows":
         print(json.dumps(commands.describe_windows(paths, WindowConfig(frames=args.frames), progress), indent=1))
     elif args.command == "train":
-        from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+        from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
 
         summary = commands.run_train(
             paths, args.out, WindowConfig(frames=args.frames),
@@ -149,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary, indent=1))
     elif args.command == "evaluate":
         text, results = commands.run_evaluate(paths, args.checkpoint, args.baselines, tuple(args.ablations),
-                                              args.ablation_epochs, args.baseline_epochs, progress)
+                                              args.ablation_epochs, args.baseline_epochs, progress,
+                                              tuple(commands.DataPaths(r, None, args.cache) for r in args.cross_world))
         print(text)
         if args.report is not None:
             args.report.parent.mkdir(parents=True, exist_ok=True)

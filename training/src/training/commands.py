@@ -10,9 +10,10 @@ import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
 from tqdm import tqdm
 from vehicle_sdk.encoders import read_card
+from vehicle_sdk.evaluation import AccuracyTable, format_table
 
 from training.augment import AugmentConfig
 from training.baselines import orientation_cnn
@@ -20,7 +21,7 @@ from training.baselines.flow_regression import train_flow_regression
 from training.config import EncoderConfig, TrainConfig, WindowConfig
 from training.dataset import SPLITS, compute_features, feature_cache_path, load_split, scene_split
 from training.ensemble import build_ensemble
-from training.evaluation import AccuracyTable, markdown_table, random_guess, score
+from training.evaluation import random_guess, score
 from training.export import export, git_commit
 from training.segments import SegmentCounts
 from training.train import Checkpoint, evaluate_torch, train
@@ -56,12 +57,14 @@ def load_splits(
     }
 
 
-def run_features(paths: DataPaths, progress: bool = True) -> dict[str, object]:
+def run_features(paths: DataPaths, progress: bool = True, tracker: str = "auto", workers: int = 1,
+                 camera_motion: str = "none", detector: str = "auto") -> dict[str, object]:
     """Feature caches for every scene that lacks one, through the vehicle SDK; failures listed."""
     split = scene_split(paths.recordings)
     scenes = [s for name in SPLITS for s in split[name]]
     started = time.monotonic()
-    failures = compute_features(paths.recordings, scenes, paths.features, progress)
+    failures = compute_features(paths.recordings, scenes, paths.features, progress, tracker, workers, camera_motion,
+                                detector)
     return {"scenes": len(scenes), "failed": failures, "seconds": round(time.monotonic() - started, 1)}
 
 
@@ -119,11 +122,13 @@ def run_train(
 
 def run_evaluate(
     paths: DataPaths, checkpoint_path: Path, baselines: bool, ablations: tuple[str, ...], ablation_epochs: int,
-    baseline_epochs: int = 10, progress: bool = True,
+    baseline_epochs: int = 10, progress: bool = True, other_worlds: tuple[DataPaths, ...] = (),
 ) -> tuple[str, dict[str, object]]:
     """Table II on the test split for the model and the baselines, plus the requested ablations.
 
-    Baselines 5 and 6 are trained on the train split for ``baseline_epochs`` passes first.
+    Baselines 5 and 6 are trained on the train split for ``baseline_epochs`` passes first. Each of
+    ``other_worlds`` (recordings of a world the checkpoint was not trained on) gets the same table on its own test
+    split, with the same trained model and baselines: the cross-world figure that chooses models.
     Returns (markdown, JSON-ready results).
     """
     checkpoint = Checkpoint.load(checkpoint_path)
@@ -131,29 +136,44 @@ def run_evaluate(
     # The train split is only needed to train baselines 5 and 6: a held-out test set can be scored alone.
     data = load_splits(paths, checkpoint.window, cutoff, ("train", "test") if baselines else ("test",), progress)
     test_windows = data["test"][0]
-    rows: dict[str, AccuracyTable] = {"random guess": random_guess(test_windows)}
+    trained: dict[str, object] = {}
     if baselines:
         train_windows = data["train"][0]
-        rows.update(_handcrafted_rows(test_windows))
-        flow = train_flow_regression(train_windows, checkpoint.window, checkpoint.encoder,
-                                     replace(checkpoint.train, epochs=baseline_epochs), progress=progress)
-        rows["6) 2D optical flow (IMU regressed to flow)"] = score(test_windows, flow.distances(test_windows))
-        orientation = _orientation_baseline(paths, train_windows, baseline_epochs, progress)
-        rows[orientation_cnn.LABEL] = score(test_windows, orientation.distances(test_windows))
-    rows["ours (torch fp32)"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, test_windows,
-                                               checkpoint.normalisation, checkpoint.distance_rule)
+        trained["6) 2D optical flow (IMU regressed to flow)"] = train_flow_regression(
+            train_windows, checkpoint.window, checkpoint.encoder, replace(checkpoint.train, epochs=baseline_epochs),
+            progress=progress)
+        trained[orientation_cnn.LABEL] = _orientation_baseline(paths, train_windows, baseline_epochs, progress)
+
+    def table(windows: WindowSet) -> dict[str, AccuracyTable]:
+        rows: dict[str, AccuracyTable] = {"random guess": random_guess(windows)}
+        if baselines:
+            rows.update(_handcrafted_rows(windows))
+            rows.update({name: score(windows, method.distances(windows)) for name, method in trained.items()})  # type: ignore[attr-defined]
+        rows["ours (torch fp32)"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, windows,
+                                                   checkpoint.normalisation, checkpoint.distance_rule)
+        return rows
+
+    rows = table(test_windows)
     counts = data["test"][1]
     text = (
         f"### Table II layout (SIMULATED test split: {len(scene_split(paths.recordings)['test'])} scenes, "
-        f"{sum(rows['random guess'].total.values())} samples with N ≥ 2)\n\n" + markdown_table(rows)
+        f"{sum(rows['random guess'].total.values())} samples with N ≥ 2)\n\n" + format_table(rows)
         + f"\nExcluded and counted: {json.dumps(counts.to_json())}\n"
     )
     results: dict[str, object] = {"simulated": True, "table": {name: t.to_json() for name, t in rows.items()},
                                   "test_counts": data["test"][1].to_json()}
+    for world in other_worlds:
+        world_windows, world_counts = load_splits(world, checkpoint.window, cutoff, ("test",), progress)["test"]
+        world_rows = table(world_windows)
+        text += (f"\n### Cross-world (SIMULATED): trained on {paths.recordings}, tested on the test split of "
+                 f"{world.recordings} ({sum(world_rows['random guess'].total.values())} samples with N ≥ 2)\n\n"
+                 + format_table(world_rows) + f"\nExcluded and counted: {json.dumps(world_counts.to_json())}\n")
+        results.setdefault("cross_world", {})[str(world.recordings)] = {  # type: ignore[union-attr]
+            "table": {name: t.to_json() for name, t in world_rows.items()}, "test_counts": world_counts.to_json()}
     for ablation in ablations:
         ablation_rows = _ablation(paths, checkpoint, ablation, ablation_epochs, progress)
         text += f"\n### Ablation: {ablation} (each row retrained for {ablation_epochs} epochs, simulated test split)\n\n"
-        text += markdown_table(ablation_rows)
+        text += format_table(ablation_rows)
         results[f"ablation_{ablation}"] = {name: t.to_json() for name, t in ablation_rows.items()}
     return text, results
 
@@ -181,7 +201,9 @@ def _handcrafted_rows(test_windows: WindowSet) -> dict[str, AccuracyTable]:
         from training.baselines import handcrafted
     except ImportError:
         return {}
-    methods = getattr(handcrafted, "METHODS", {})
+    from training.baselines.physics import physics_cue
+
+    methods = {**getattr(handcrafted, "METHODS", {}), "7) physics cue (no training)": physics_cue}
     return {name: score(test_windows, method(test_windows)) for name, method in methods.items()}
 
 
@@ -231,8 +253,7 @@ def run_export(paths: DataPaths, checkpoint_path: Path, out_dir: Path, progress:
 
 def run_ensemble(paths: DataPaths, members: list[Path], out_dir: Path, progress: bool = True) -> dict:
     """Join exported ``members`` into ``out_dir`` with an ensemble card measured on the test split."""
-    window = read_card(members[0])["window"]
-    test_windows, test_counts = load_splits(paths, WindowConfig(frames=int(window["frames"])), DEFAULT_CUTOFF_HZ,
+    test_windows, test_counts = load_splits(paths, WindowConfig.from_card(read_card(members[0])), DEFAULT_CUTOFF_HZ,
                                             ("test",), progress)["test"]
     scenes = len(scene_split(paths.recordings)["test"])
     return build_ensemble(members, out_dir, test_windows,

@@ -9,43 +9,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from vehicle_sdk.window import WindowSpec
+
 
 @dataclass(frozen=True)
-class WindowConfig:
-    """How recordings are cut into windows.
+class WindowConfig(WindowSpec):
+    """How recordings are cut into windows: the vehicle's :class:`~vehicle_sdk.window.WindowSpec` (what the
+    model card's ``window`` says, every default there) plus what only training needs.
 
     Attributes:
-        frames: window length T in video frames (150 = 5 s at 30 fps in the paper).
-        stride_frames: step between window starts, in frames.
-        fps: video frame rate, frames per second.
-        imu_rate_hz: rate of the phone's filtered IMU series, Hz.
-        imu_samples_per_frame: IMU samples per video frame inside a window (T' = 3 T).
         clock_margin_s: extra IMU kept on either side of a window, seconds, so that clock-offset
             augmentation can shift the IMU against the video without inventing samples.
-        low_motion_std_mps2: a window whose target acceleration magnitude has a standard deviation
-            below this (m/s²) is "insufficient motion" and excluded from accuracy.
-        min_track_frames: frames a track must be seen in a window to be a candidate; keeps the
-            detector's few-frame false tracks out of N (the runtime reads it from the model card).
     """
 
-    frames: int = 150
-    stride_frames: int = 20
-    fps: float = 30.0
-    imu_rate_hz: float = 100.0
-    imu_samples_per_frame: int = 3
     clock_margin_s: float = 0.1
-    low_motion_std_mps2: float = 0.02
-    min_track_frames: int = 30
-
-    @property
-    def imu_samples(self) -> int:
-        """IMU samples per window, T' = 3 T (450 for 150 frames)."""
-        return self.frames * self.imu_samples_per_frame
-
-    @property
-    def duration_s(self) -> float:
-        """Window duration in seconds."""
-        return self.frames / self.fps
 
     @property
     def margin_samples(self) -> int:

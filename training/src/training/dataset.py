@@ -1,6 +1,6 @@
 """Splitting recordings by scene and caching each split's :class:`~training.windows.WindowSet` on disk.
 
-Splits are by scene, never by window (DESIGN.md). A scene is named by its folder's path relative to
+Splits are by scene, never by window (docs/contracts.md). A scene is named by its folder's path relative to
 the recordings root. The split comes from, in order: the simulator's ``manifest.json``
 (``{"splits": {"train": [...], "validation": [...], "test": [...]}}``, written by
 ``training.sim.dataset``), a ``splits.json`` (``{"train": [...], "val": [...], "test": [...]}``), or a
@@ -17,11 +17,12 @@ import importlib
 import json
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-from phone_sdk.filters import DEFAULT_CUTOFF_HZ
+from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
 from tqdm import tqdm
 
 from training.config import WindowConfig
@@ -31,8 +32,8 @@ from training.windows import WindowSet
 SPLITS = ("train", "val", "test")
 DEFAULT_FRACTIONS = (0.7, 0.1, 0.2)
 # Whose code decides what a cached window set holds: the carrier rule, cutting, IMU pipeline and packing.
-WINDOW_CODE_MODULES = ("training.segments", "training.windows", "training.config", "vehicle_sdk.features",
-                       "vehicle_sdk.imu_window", "phone_sdk.pipeline", "phone_sdk.filters")
+WINDOW_CODE_MODULES = ("training.segments", "vehicle_sdk.track_truth", "training.windows", "training.config", "vehicle_sdk.features",
+                       "vehicle_sdk.imu_window", "shared_proto.imu.pipeline", "shared_proto.imu.filters")
 
 
 def window_code_digest() -> str:
@@ -154,9 +155,8 @@ def load_split(
         counts.pairs["scenes_without_features"] = len(missing)
     for scene in tqdm(scenes, desc="windows", unit="scene", disable=not progress, leave=False):
         try:
-            windows, scene_counts = recording_windows(
-                root / scene, feature_log(feature_cache_path(features_dir, root, scene)), config, cutoff_hz, scene
-            )
+            log, tracker = feature_log(feature_cache_path(features_dir, root, scene))
+            windows, scene_counts = recording_windows(root / scene, log, config, cutoff_hz, scene, tracker)
         except (ValueError, OSError) as error:
             # A broken recording costs its own windows only; the count says how many were lost.
             counts.pairs["scenes_unreadable"] += 1
@@ -172,19 +172,36 @@ def load_split(
     return windows, counts
 
 
-def compute_features(root: Path, scenes: list[str], features_dir: Path | None, progress: bool = True) -> dict[str, str]:
+def _features_of(job: tuple[Path, Path, str, str, str]) -> str | None:
+    folder, out, tracker, camera_motion, detector = job
+    out.parent.mkdir(parents=True, exist_ok=True)
+    done = subprocess.run([sys.executable, "-m", "vehicle_sdk", "features", str(folder), "--out", str(out), "--quiet",
+                           "--tracker", tracker, "--camera-motion", camera_motion, "--detector", detector],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        return (done.stderr.strip().splitlines() or ["exit status %d" % done.returncode])[-1]
+    return None
+
+
+def compute_features(root: Path, scenes: list[str], features_dir: Path | None, progress: bool = True,
+                     tracker: str = "auto", workers: int = 1, camera_motion: str = "none",
+                     detector: str = "auto") -> dict[str, str]:
     """Run the vehicle SDK's front end (``python -m vehicle_sdk features``) on scenes without a cache.
 
-    One process per scene, so a scene that fails is reported and the rest go on. Returns
-    {scene: error text} for the failures.
+    One process per scene (``workers`` at a time), so a scene that fails is reported and the rest go on.
+    ``tracker`` is the front end's ``--tracker`` ("bytetrack" links every scene's detections with our tracker,
+    whatever ids the folder has); ``camera_motion`` its ``--camera-motion``; ``detector`` its ``--detector`` (a
+    detector that runs on the pixels instead of the folder's boxes: the end-to-end path, with ByteTrack and the pose
+    model). Returns {scene: error text} for the failures.
     """
-    failures: dict[str, str] = {}
     todo = [s for s in scenes if not feature_cache_path(features_dir, root, s).is_file()]
-    for scene in tqdm(todo, desc="features", unit="scene", disable=not progress):
-        out = feature_cache_path(features_dir, root, scene)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        done = subprocess.run([sys.executable, "-m", "vehicle_sdk", "features", str(root / scene), "--out", str(out), "--quiet"],
-                              capture_output=True, text=True)
-        if done.returncode != 0:
-            failures[scene] = (done.stderr.strip().splitlines() or ["exit status %d" % done.returncode])[-1]
+    jobs = [(root / s, feature_cache_path(features_dir, root, s), tracker, camera_motion, detector) for s in todo]
+    bar = tqdm(total=len(jobs), desc="features", unit="scene", disable=not progress)
+    failures: dict[str, str] = {}
+    with ThreadPoolExecutor(max(1, workers)) as pool:
+        for scene, error in zip(todo, pool.map(_features_of, jobs)):
+            bar.update()
+            if error is not None:
+                failures[scene] = error
+    bar.close()
     return failures

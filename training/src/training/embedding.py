@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from vehicle_sdk.encoders import (ALL_STEPS_DISTANCE, IN_VIEW_DISTANCE, OnnxEncoders, embedding_distance, in_view_steps,
-                                  sums_by_owner)
+                                  rule_id, sums_by_owner)
 
 from training.models import ImuEncoder, VisualEncoder
 from training.normalisation import Normalisation
@@ -26,8 +26,9 @@ from training.windows import WindowSet
 DISTANCE_RULES_BY_NAME = {"all-steps": ALL_STEPS_DISTANCE, "in-view": IN_VIEW_DISTANCE}
 
 
-class Encoders(Protocol):
-    """The two encoders as functions over normalised numpy arrays."""
+class EncoderBackend(Protocol):
+    """The two encoders as functions over normalised numpy arrays (torch or ONNX); not the vehicle's
+    :class:`vehicle_sdk.encoders.Encoders`, which also normalises and measures distances."""
 
     def imu(self, imu: np.ndarray) -> np.ndarray:
         """[B, 3 T, 6] -> [B, T, H]."""
@@ -73,7 +74,7 @@ class WindowEmbeddings:
     track: np.ndarray
 
 
-def embed_imu(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, shift_samples: int = 0,
+def embed_imu(encoders: EncoderBackend, windows: WindowSet, normalisation: Normalisation, shift_samples: int = 0,
               chunk: int = 256) -> np.ndarray:
     """Every sample's IMU window, taken ``shift_samples`` later than the frames (within the stored margin): [Q, T, H]."""
     if abs(shift_samples) > windows.margin_samples:
@@ -93,7 +94,7 @@ def _superpixel_inputs(windows: WindowSet, normalisation: Normalisation,
         yield rows, normalisation.visual_input(windows.flow_px[rows], windows.shoulders_px[owner], windows.box_size_px[owner])
 
 
-def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256) -> np.ndarray:
+def embed_superpixels(encoders: EncoderBackend, windows: WindowSet, normalisation: Normalisation, chunk: int = 256) -> np.ndarray:
     """Every superpixel row with its track's shoulders and box size: [S, T, H] (row order of ``windows.flow_px``).
 
     Holds S × T × H floats: for validation and test sets. :func:`embed_windows` never holds them all.
@@ -103,7 +104,7 @@ def embed_superpixels(encoders: Encoders, windows: WindowSet, normalisation: Nor
 
 
 def embed_windows(
-    encoders: Encoders, windows: WindowSet, normalisation: Normalisation, chunk: int = 256
+    encoders: EncoderBackend, windows: WindowSet, normalisation: Normalisation, chunk: int = 256
 ) -> WindowEmbeddings:
     """Embed every sample's IMU (no clock shift) and every track (mean over its superpixels).
 
@@ -153,6 +154,7 @@ def candidate_distances(windows: WindowSet, embeddings: WindowEmbeddings,
                         rule: str = ALL_STEPS_DISTANCE) -> list[np.ndarray]:
     """Per sample, the distance from its IMU embedding to each candidate's embedding under ``rule`` (one of
     :data:`vehicle_sdk.encoders.DISTANCE_RULES`), [N] each."""
+    rule = rule_id(rule)
     if rule not in DISTANCE_RULES_BY_NAME.values():
         raise ValueError(f"unknown distance rule {rule!r}")
     distances = []

@@ -31,9 +31,7 @@ OPSET = 17
 
 
 def export_onnx(checkpoint: Checkpoint, folder: Path) -> dict[str, Path]:
-    """Write both encoders as fp32 ONNX and int8 (dynamic quantisation) into ``folder``."""
-    from onnxruntime.quantization import QuantType, quantize_dynamic
-
+    """Write both encoders as fp32 ONNX and int8 (dynamic quantisation, :func:`quantise`) into ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     frames = checkpoint.window.frames
     imu = torch.zeros(1, checkpoint.window.imu_samples, 6)
@@ -51,15 +49,52 @@ def export_onnx(checkpoint: Checkpoint, folder: Path) -> dict[str, Path]:
                           input_names=["flow", "shoulders", "box_size"], output_names=["embedding"],
                           dynamic_axes={"flow": steps, "shoulders": steps, "box_size": steps, "embedding": steps},
                           opset_version=OPSET, dynamo=False)
+    quantise(paths[IMU_FP32], paths[IMU_INT8])
+    quantise(paths[VISUAL_FP32], paths[VISUAL_INT8])
+    return paths
+
+
+# How the int8 files are made. "dynamic" is what export writes: int8 weights, LSTM → DynamicQuantizeLSTM,
+# Conv → ConvInteger. The others are kept for benchmarks/engine_latency.py, which measured them against it
+# (BENCHMARKS.md, "Engine cost per window"): onnxruntime's static QDQ leaves every LSTM in fp32 (LSTM is no
+# QDQ operator there) and only quantises the Conv and the sums after the LSTMs, so it is no faster and less exact.
+QUANTISATIONS = ("dynamic", "dynamic-per-channel", "static-qdq")
+
+
+def quantise(fp32: Path, int8: Path, method: str = "dynamic", calibration=None) -> Path:
+    """Write ``int8`` from ``fp32`` by ``method`` (:data:`QUANTISATIONS`).
+
+    ``calibration`` (static only) is an iterable of feed dicts (input name → float32 array), real window
+    inputs already normalised as the encoder sees them; the activations' ranges come from them (MinMax),
+    the weights per channel.
+    """
+    from onnxruntime.quantization import (CalibrationDataReader, QuantFormat, QuantType, quantize_dynamic,
+                                          quantize_static)
+
+    if method not in QUANTISATIONS:
+        raise ValueError(f"quantisation must be one of {QUANTISATIONS}, got {method!r}")
     quantiser_log = logging.getLogger()
     level = quantiser_log.level
     quantiser_log.setLevel(logging.ERROR)  # the quantiser's advice to pre-process does not apply here
     try:
-        quantize_dynamic(paths[IMU_FP32], paths[IMU_INT8], weight_type=QuantType.QInt8)
-        quantize_dynamic(paths[VISUAL_FP32], paths[VISUAL_INT8], weight_type=QuantType.QInt8)
+        if method == "static-qdq":
+            if calibration is None:
+                raise ValueError("static quantisation needs calibration inputs")
+
+            class Reader(CalibrationDataReader):
+                def __init__(self) -> None:
+                    self.feeds = iter(calibration)
+
+                def get_next(self):
+                    return next(self.feeds, None)
+
+            quantize_static(fp32, int8, Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
+                            weight_type=QuantType.QInt8, activation_type=QuantType.QUInt8)
+        else:
+            quantize_dynamic(fp32, int8, weight_type=QuantType.QInt8, per_channel=method == "dynamic-per-channel")
     finally:
         quantiser_log.setLevel(level)
-    return paths
+    return int8
 
 
 def _sha256(path: Path) -> str:
@@ -104,14 +139,8 @@ def build_card(checkpoint: Checkpoint, paths: dict[str, Path], accuracy: dict[st
         },
         "outputs": {"embedding": ["batch", window.frames, hidden]},
         "window": {
-            "frames": window.frames,
-            "stride_frames": window.stride_frames,
-            "fps": window.fps,
-            "imu_rate_hz": window.imu_rate_hz,
-            "imu_samples": window.imu_samples,
-            "imu_low_pass": "as the phone SDK's pipeline (phone_sdk.pipeline)",
-            "low_motion_std_mps2": window.low_motion_std_mps2,
-            "min_track_frames": window.min_track_frames,
+            **window.to_card(),
+            "imu_low_pass": "as the phone's pipeline (shared_proto.imu.pipeline)",
             "max_gap_frames": "as vehicle_sdk.features.FeatureOptions",
         },
         "normalisation": checkpoint.normalisation.to_json(),

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle_sdk.normalisation import BODY_HEIGHT_RULE, PIXEL_RULE, offset_scale, visual_inputs
+from vehicle_sdk.normalisation import BODY_HEIGHT_RULE, PIXEL_RULE, normalisation_rule_id, offset_scale, visual_inputs
 
 from training.windows import WindowSet
 
@@ -79,7 +79,7 @@ class Normalisation:
     def from_json(cls, data: dict) -> Normalisation:
         """Inverse of :meth:`to_json`; a checkpoint from before the rule was stored is in pixels."""
         divisors = {name: tuple(float(x) for x in data[name]) for name in ("imu", "flow_px", "shoulders_px", "box_size_px")}
-        return cls(**divisors, rule=str(data.get("rule", PIXEL_RULE)))
+        return cls(**divisors, rule=normalisation_rule_id(str(data.get("rule", PIXEL_RULE))))
 
 
 def _divisors(squares: np.ndarray, count: int) -> tuple[float, ...]:

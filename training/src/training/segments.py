@@ -1,30 +1,28 @@
-"""Windows from recording folders, through the vehicle SDK's feature code and the phone SDK's IMU pipeline.
+"""Windows from recording folders, through the vehicle SDK's feature code and the IMU pipeline (shared_proto.imu).
 
 Nothing here computes a feature: the visual side comes from a ``vehicle_sdk.features`` cache of the
 recording (its :class:`~vehicle_sdk.features.PerceptionLog` is cut into windows by
 :func:`vehicle_sdk.features.window_features`, so any window length can be cut from one cache), the
-IMU side from :func:`phone_sdk.pipeline.process_csv` and :func:`vehicle_sdk.imu_window.imu_window_of_series`.
+IMU side from :func:`shared_proto.imu.pipeline.process_csv` and :func:`vehicle_sdk.imu_window.imu_window_of_series`.
 Every phone carrier is the target in turn; what cannot be a sample is counted, never silently lost.
 """
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from phone_sdk.filters import DEFAULT_CUTOFF_HZ
-from phone_sdk.pipeline import process_csv
-from vehicle_sdk.features import FeatureOptions, PerceptionLog, read_feature_cache, window_features, window_starts
-from vehicle_sdk.imu_window import imu_window_of_series
+from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
+from shared_proto.imu.motion import acceleration_magnitude_std, is_sufficient_motion
+from shared_proto.imu.pipeline import process_csv
+from vehicle_sdk.features import FeatureOptions, PerceptionLog, read_feature_cache, window_steps
+from vehicle_sdk.imu_window import imu_window_of_series, series_covers
+from vehicle_sdk.track_truth import CarrierTrack, names_identity_boxes, read_carriers, tracked_carriers
 
 from training.config import WindowConfig
-from training.windows import TrackFeatures, Window, acceleration_magnitude_std_mps2
-
-# A window whose IMU is mostly filled rather than measured would teach the model the filler.
-MIN_IMU_COVERAGE = 0.9
+from training.windows import TrackFeatures, Window
 
 
 @dataclass
@@ -33,7 +31,8 @@ class SegmentCounts:
 
     Keys of ``pairs``: ``sample`` (kept; low-motion ones are kept too and flagged, because
     evaluation counts them), ``low_motion`` (of the kept, how many are insufficient motion),
-    ``carrier_not_in_view``, ``imu_gap`` (coverage below :data:`MIN_IMU_COVERAGE`), ``imu_outside``
+    ``carrier_not_in_view``, ``imu_gap`` (coverage below ``WindowSpec.min_imu_coverage``, the vehicle's rule:
+    a window whose IMU is mostly filled rather than measured would teach the model the filler), ``imu_outside``
     (the phone's series does not cover the window).
     """
 
@@ -46,43 +45,6 @@ class SegmentCounts:
 
     def to_json(self) -> dict[str, object]:
         return {"windows": self.windows, **dict(sorted(self.pairs.items()))}
-
-
-@dataclass(frozen=True)
-class CarrierTrack:
-    """One track id of a phone's carrier and the frames it covers (inclusive, 0-based)."""
-
-    track_id: int
-    first_frame: int
-    last_frame: int
-
-
-def read_carriers(folder: Path) -> dict[str, list[CarrierTrack]]:
-    """Per device, the carrier's track ids from ``truth.json``; empty when the recording has none.
-
-    DESIGN.md's ``carriers`` gives one id per device; a person who leaves and re-enters gets a new
-    id, which the simulator lists in ``carrier_tracks`` ({device: [{id, first_frame, last_frame}]}),
-    used when present.
-
-    Raises:
-        ValueError: when truth.json exists but has no ``carriers`` object.
-    """
-    path = folder / "truth.json"
-    if not path.is_file():
-        return {}
-    data = json.loads(path.read_text())
-    carriers = data.get("carriers")
-    if not isinstance(carriers, dict):
-        raise ValueError(f"{path}: no 'carriers' object")
-    spans = data.get("carrier_tracks", {})
-    out: dict[str, list[CarrierTrack]] = {}
-    for device, track in carriers.items():
-        listed = spans.get(device) if isinstance(spans, dict) else None
-        if listed:
-            out[str(device)] = [CarrierTrack(int(t["id"]), int(t["first_frame"]), int(t["last_frame"])) for t in listed]
-        else:
-            out[str(device)] = [CarrierTrack(int(track), 0, 2**62)]
-    return out
 
 
 def carrier_in_window(tracks: list[CarrierTrack], in_view: set[int], start: int, frames: int) -> int | None:
@@ -112,6 +74,7 @@ def recording_windows(
     config: WindowConfig = WindowConfig(),
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     scene: str | None = None,
+    tracker: str = "recorded",
 ) -> tuple[list[Window], SegmentCounts]:
     """Every window of one recording with the IMU of every carrier whose track is in view.
 
@@ -121,22 +84,23 @@ def recording_windows(
         config: window length, stride, margin, low-motion threshold.
         cutoff_hz: the phone pipeline's low-pass cut-off (the low-pass ablation changes it).
         scene: the scene's name in the data set (default the folder's name).
+        tracker: which tracker gave the log's ids ("recorded": the folder's own ids, which truth.json's carriers
+            name; any other: ours, so carriers are found by overlap with identity boxes, see
+            :mod:`vehicle_sdk.track_truth`). A folder whose truth.json names ``identity_boxes`` is always mapped.
     """
     carriers = read_carriers(folder)
+    if carriers and (tracker != "recorded" or names_identity_boxes(folder)):
+        carriers = tracked_carriers(folder, log, carriers)
     series = {device: process_csv(folder / "imu" / f"{device}.csv", cutoff_hz=cutoff_hz) for device in carriers
               if (folder / "imu" / f"{device}.csv").is_file()}
-    options = FeatureOptions(window_frames=config.frames, stride_frames=config.stride_frames,
-                             min_track_frames=config.min_track_frames)
     counts = SegmentCounts()
     windows: list[Window] = []
-    for start in window_starts(log.frame_count, options):
+    for step in window_steps(log, FeatureOptions.for_window(config)):
+        start = step.start_frame
         counts.windows += 1
-        tracks = tuple(
-            TrackFeatures(t.track_id, t.v, t.k, t.b) for t in window_features(log, start, options) if len(t.v)
-        )
+        tracks = tuple(TrackFeatures(t.track_id, t.v, t.k, t.b) for t in step.tracks if len(t.v))
         in_view = {t.track_id for t in tracks}
-        t0, t1 = int(log.frame_utc_ns[start]), int(log.frame_utc_ns[start + config.frames - 1])
-        lo, hi, samples = padded_imu_times(t0, t1, config)
+        lo, hi, samples = padded_imu_times(step.t0_utc_ns, step.t1_utc_ns, config)
         imu_by_device: dict[str, np.ndarray] = {}
         carrier_by_device: dict[str, int] = {}
         for device, spans in sorted(carriers.items()):
@@ -145,23 +109,24 @@ def recording_windows(
                 counts.pairs["carrier_not_in_view"] += 1
                 continue
             phone = series.get(device)
-            if phone is None or len(phone) == 0 or phone.start_utc_ns > lo or phone.end_utc_ns < hi:
+            if not series_covers(phone, lo, hi):
                 counts.pairs["imu_outside"] += 1
                 continue
             window = imu_window_of_series(phone, lo, hi, samples)
             inner = slice(config.margin_samples, config.margin_samples + config.imu_samples)
-            if 1.0 - window.is_gap[inner].mean() < MIN_IMU_COVERAGE:
+            if 1.0 - window.is_gap[inner].mean() < config.min_imu_coverage:
                 counts.pairs["imu_gap"] += 1
                 continue
             imu_by_device[device] = window.samples
             carrier_by_device[device] = track
             counts.pairs["sample"] += 1
-            if acceleration_magnitude_std_mps2(window.samples[inner]) < config.low_motion_std_mps2:
+            if not is_sufficient_motion(acceleration_magnitude_std(window.samples[inner, :3]), config.low_motion_std_mps2):
                 counts.pairs["low_motion"] += 1
         windows.append(Window(scene or folder.name, start, tracks, imu_by_device, carrier_by_device))
     return windows, counts
 
 
-def feature_log(cache_path: Path) -> PerceptionLog:
-    """The perception log stored in a ``vehicle_sdk.features`` cache file."""
-    return read_feature_cache(cache_path).log
+def feature_log(cache_path: Path) -> tuple[PerceptionLog, str]:
+    """The perception log stored in a ``vehicle_sdk.features`` cache file, and the tracker that made its ids."""
+    cache = read_feature_cache(cache_path)
+    return cache.log, str(cache.meta.get("stages", {}).get("tracker", "recorded"))

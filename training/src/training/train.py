@@ -19,12 +19,13 @@ import torch
 from tqdm import tqdm
 
 from vehicle_sdk.encoders import ALL_STEPS_DISTANCE, in_view_steps
+from vehicle_sdk.evaluation import AccuracyTable
 
 from training.augment import AugmentConfig
 from training.budget import BudgetPlan, check_budget, plan_epochs
 from training.config import EncoderConfig, TrainConfig, WindowConfig
 from training.embedding import DISTANCE_RULES_BY_NAME, TorchEncoders, candidate_distances, embed_windows
-from training.evaluation import AccuracyTable, score
+from training.evaluation import score
 from training.losses import LossTerms, triplet_with_positive_l2, window_triplet_with_positive_l2
 from training.models import ImuEncoder, VisualEncoder
 from training.normalisation import RULES_BY_NAME, Normalisation

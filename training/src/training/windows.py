@@ -1,6 +1,6 @@
 """Windows of per-track features and IMU, one type for the whole training side.
 
-A :class:`Window` is what the vehicle computes for one 150-frame window of one scene (the DESIGN.md
+A :class:`Window` is what the vehicle computes for one 150-frame window of one scene (the docs/contracts.md
 feature contract) plus the IMU of every phone in it; a :class:`WindowSet` packs many windows into
 flat arrays, one row per superpixel, per track and per (window, target phone) sample, so that
 training, evaluation and the baselines index the same rows without copying. Values are raw
@@ -13,13 +13,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from shared_proto.imu.motion import acceleration_magnitude_std, is_sufficient_motion
 
 from training.config import WindowConfig
 
 
 @dataclass(frozen=True)
 class TrackFeatures:
-    """One track's features in one window (DESIGN.md "Per-window features").
+    """One track's features in one window (docs/contracts.md, "Per-window features").
 
     Attributes:
         track_id: the track's id (detections.txt id when the recording has one).
@@ -55,11 +56,6 @@ class Window:
     tracks: tuple[TrackFeatures, ...]
     imu_by_device: dict[str, np.ndarray]
     carrier_by_device: dict[str, int]
-
-
-def acceleration_magnitude_std_mps2(imu: np.ndarray) -> float:
-    """Standard deviation over time of |a| for one IMU window [S, 6] (m/s² in the first 3 columns)."""
-    return float(np.linalg.norm(imu[:, :3], axis=1).std())
 
 
 @dataclass(frozen=True)
@@ -243,7 +239,9 @@ class _Packer:
             self.sample_window.append(w)
             self.sample_target.append(row_by_id[carrier])
             self.sample_device.append(device)
-            self.sample_low.append(acceleration_magnitude_std_mps2(core) < self.config.low_motion_std_mps2)
+            # The vehicle's rule (shared_proto.imu.motion): rows that are not finite are not measurements.
+            self.sample_low.append(not is_sufficient_motion(acceleration_magnitude_std(core[:, :3]),
+                                                            self.config.low_motion_std_mps2))
 
     @staticmethod
     def _check(shape: tuple[int, ...], expected: tuple[int, ...], name: str) -> None:

@@ -10,7 +10,7 @@
 Every method compares the two signals by cosine distance and picks the nearest candidate. The
 signals live in different units (m/s or m/s² against px/frame), which is why only their shape
 (or histogram shape, each scaled to its own maximum) is compared. A person's flow is the mean of
-their temporal superpixels' flows (DESIGN.md ``v``), so these baselines see exactly the features
+their temporal superpixels' flows (``v``, docs/contracts.md), so these baselines see exactly the features
 the learned method sees.
 
 The core functions work on arrays; :data:`METHODS` wraps them for a
@@ -29,7 +29,7 @@ HISTOGRAM_BINS = 150
 """Bins of the histogram baselines (the paper's 150)."""
 
 WINDOW_IMU_PERIOD_S = 1.0 / 90.0
-"""Spacing of a WindowSet's IMU samples: 3 T samples over T frames at 30 fps (DESIGN.md)."""
+"""Spacing of a WindowSet's IMU samples: 3 T samples over T frames at 30 fps (docs/contracts.md)."""
 
 
 def cosine_distance(a: np.ndarray, b: np.ndarray) -> float:
@@ -109,17 +109,22 @@ def baseline_distances(
     return np.array([cosine_distance(imu, v) for v in visual])
 
 
+def candidate_mean_flows_px(windows: WindowSet, sample: int) -> list[np.ndarray]:
+    """Each candidate of ``sample``'s mean superpixel flow, float64 [T, 2] px/frame (zeros for a track without any)."""
+    flows = []
+    for track in windows.candidate_tracks(sample):
+        rows = windows.superpixel_rows(int(track))
+        flow = windows.flow_px[rows].mean(axis=0) if len(rows) else np.zeros((windows.frames, 2))
+        flows.append(flow.astype(np.float64))
+    return flows
+
+
 def _window_set_method(method: str) -> Callable[[WindowSet], list[np.ndarray]]:
     def distances(windows: WindowSet) -> list[np.ndarray]:
         out = []
         for sample in range(windows.sample_count):
             acceleration = windows.imu_window(sample)[:, :3].astype(np.float64)
-            flows = []
-            for track in windows.candidate_tracks(sample):
-                rows = windows.superpixel_rows(int(track))
-                flow = windows.flow_px[rows].mean(axis=0) if len(rows) else np.zeros((windows.frames, 2))
-                flows.append(flow.astype(np.float64))
-            out.append(baseline_distances(method, acceleration, WINDOW_IMU_PERIOD_S, flows))
+            out.append(baseline_distances(method, acceleration, WINDOW_IMU_PERIOD_S, candidate_mean_flows_px(windows, sample)))
         return out
 
     distances.__doc__ = f"Baseline {method!r} distances per sample of a WindowSet (list of [N_q])."

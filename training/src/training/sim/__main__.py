@@ -1,6 +1,7 @@
-"""``python -m training.sim``: simulated recordings of people with phones, in DESIGN.md's folder format.
+"""``python -m training.sim``: simulated recordings of people with phones, in the recording folder format (docs/contracts.md).
 
     python -m training.sim scene --seed 7 --people 5 --seconds 30 --out /work/cache/sim/one
+    python -m training.sim scene --seed 7 --people 4 --seconds 15 --standing --out /work/cache/sim/standing
     python -m training.sim dataset --out /work/cache/sim/set --workers 2
     python -m training.sim sheet /work/cache/sim/one --out sheet.png
     python -m training.sim realism
@@ -16,13 +17,24 @@ import json
 import sys
 from pathlib import Path
 
+from training.sim.gestures import RIDER_ANSWERS
+
 DEFAULT_REAL_IMU = Path(__file__).resolve().parents[4] / ".." / "shared" / "data" / "real_imu"
 
 
 def _scene(args: argparse.Namespace) -> int:
-    from training.sim.scene import SceneOptions, simulate_scene
+    from training.sim.dataset import simulate_world_scene
 
-    summary = simulate_scene(SceneOptions(seed=args.seed, people=args.people, seconds=args.seconds), args.out)
+    if args.standing:
+        from training.sim.scene import SceneOptions, simulate_scene
+
+        if args.world != "studio":
+            print("scene: --standing is a studio-world scene", file=sys.stderr)
+            return 2
+        summary = simulate_scene(SceneOptions(seed=args.seed, people=args.people, seconds=args.seconds, standing=True,
+                                              rider_answer=args.rider_answer), args.out)
+    else:
+        summary = simulate_world_scene(args.world, args.seed, args.seconds, args.out, args.people)
     print(
         json.dumps(
             {
@@ -41,7 +53,8 @@ def _dataset(args: argparse.Namespace) -> int:
     from training.sim.dataset import DatasetOptions, make_dataset
 
     options = DatasetOptions(
-        seed=args.seed, train=args.train, validation=args.val, test=args.test, seconds=args.seconds, workers=args.workers
+        seed=args.seed, train=args.train, validation=args.val, test=args.test, seconds=args.seconds, workers=args.workers,
+        world=args.world,
     )
     manifest = make_dataset(options, args.out, progress=not args.quiet)
     print(json.dumps({"out": str(args.out), "scenes": len(manifest["scenes"]), "wall_s": manifest["wall_s"]}))
@@ -81,6 +94,14 @@ def _parser() -> argparse.ArgumentParser:
     scene.add_argument("--people", type=int, default=None, help="number of people (default: 2-8 from the seed)")
     scene.add_argument("--seconds", type=float, default=30.0, help="scene length (default 30)")
     scene.add_argument("--out", type=Path, required=True, help="recording folder to write")
+    scene.add_argument("--standing", action="store_true",
+                       help="everyone stands; the vehicle asks the rider for a gesture (requests.jsonl), the rider "
+                            "answers or not, bystanders may wave or answer another vehicle")
+    scene.add_argument("--rider-answer", choices=sorted(RIDER_ANSWERS), default=None,
+                       help="with --standing: how the rider answers (default: drawn from the seed)")
+    scene.add_argument("--world", choices=["studio", "street"], default="studio",
+                       help="studio: static camera, paved square; street: a vehicle driving up, street clutter, "
+                            "id-less detections (default studio)")
     scene.set_defaults(run=_scene)
 
     dataset = commands.add_parser("dataset", help="simulate train / val / test scenes with splits.json and a manifest")
@@ -91,6 +112,7 @@ def _parser() -> argparse.ArgumentParser:
     dataset.add_argument("--test", type=int, default=40, help="test scenes (default 40)")
     dataset.add_argument("--seconds", type=float, default=30.0, help="length of each scene (default 30)")
     dataset.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    dataset.add_argument("--world", choices=["studio", "street"], default="studio", help="which world (default studio)")
     dataset.add_argument("--quiet", action="store_true", help="no progress bar")
     dataset.set_defaults(run=_dataset)
 

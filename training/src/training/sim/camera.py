@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from training.sim.geometry import rot_x
+from training.sim.geometry import intrinsic_matrix, pinhole_project, rot_x
 
 _WORLD_TO_LEVEL_CAMERA = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
@@ -71,7 +71,7 @@ class Camera:
     @property
     def intrinsics(self) -> np.ndarray:
         """[3, 3] camera matrix K."""
-        return np.array([[self.fx_px, 0.0, self.cx_px], [0.0, self.fy_px, self.cy_px], [0.0, 0.0, 1.0]])
+        return intrinsic_matrix(self.fx_px, self.fy_px, self.cx_px, self.cy_px)
 
     def to_camera(self, points_world_m: np.ndarray) -> np.ndarray:
         """Camera-frame coordinates [..., 3] (metres, z = depth) of world points [..., 3]."""
@@ -87,10 +87,7 @@ class Camera:
             (pixels [..., 2] (x, y), depth_m [...]); points at depth ≤ 0.05 m get depth 0.05 m so
             the division stays finite (callers drop them by depth).
         """
-        cam = self.to_camera(points_world_m)
-        depth = np.maximum(cam[..., 2], 0.05)
-        px = np.stack([self.fx_px * cam[..., 0] / depth + self.cx_px, self.fy_px * cam[..., 1] / depth + self.cy_px], -1)
-        return px, cam[..., 2]
+        return pinhole_project(self.to_camera(points_world_m), self.fx_px, self.fy_px, self.cx_px, self.cy_px)
 
     def as_json(self) -> dict[str, float | int | list[list[float]]]:
         """A JSON-able description for scene.json."""

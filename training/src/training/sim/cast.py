@@ -5,6 +5,10 @@ groups of two or three walking side by side at one speed and heading (the hard c
 bodies move alike, only arms and phones differ), and pairs on crossing paths at different depths
 (so one passes in front of the other). People who walk off the stage turn back, so they leave
 the frame and re-enter it. Not everyone carries a phone.
+
+A standing scene (:func:`cast_standing`) is the case a show request is for: everyone stands, one rider
+holds a phone in front and answers the vehicle's request (or not), bystanders wave, raise their phones or
+answer another vehicle's request (:mod:`training.sim.gestures`).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from training.sim.camera import Camera
+from training.sim.gestures import GestureAnswer, ShowRequestPlan, bystander_answer, rider_answer
 from training.sim.paths import Behaviour, Plan, RootMotion, Stage, plan_person, root_motion
 from training.sim.phone import PhoneTrajectory, PlacementSchedule, phone_trajectory, random_schedule
 from training.sim.skeleton import Body, Pose, articulate, random_body
@@ -39,6 +44,7 @@ class Person:
         pose: articulated body on the fine grid.
         schedule: phone placement over time, None for people without a phone.
         phone: phone pose on the fine grid, None without a phone.
+        gesture: what their right hand does beside it (standing scenes), None: nothing.
     """
 
     index: int
@@ -51,6 +57,7 @@ class Person:
     pose: Pose
     schedule: PlacementSchedule | None
     phone: PhoneTrajectory | None
+    gesture: GestureAnswer | None = None
 
 
 def _gait(rng: np.random.Generator, body: Body, texting: bool) -> tuple[float, float]:
@@ -75,6 +82,7 @@ def _finish(
     speed_mps: float,
     schedule: PlacementSchedule | None,
     lateral_offset_m: float = 0.0,
+    gesture: GestureAnswer | None = None,
 ) -> Person:
     root = root_motion(rng, plan, t_s, step_hz, speed_mps, lateral_offset_m)
     if schedule is None:
@@ -82,9 +90,10 @@ def _finish(
     else:
         weights = schedule.weights(t_s)
         hold_front, hold_ear = weights["front"], weights["ear"]
-    pose = articulate(body, root, hold_front, hold_ear)
+    raise_right = gesture.raise_weight(t_s) if gesture is not None else None
+    pose = articulate(body, root, hold_front, hold_ear, raise_right)
     phone = None if schedule is None else phone_trajectory(rng, pose, schedule, t_s)
-    return Person(index, behaviour, role, group, body, step_hz, root, pose, schedule, phone)
+    return Person(index, behaviour, role, group, body, step_hz, root, pose, schedule, phone, gesture)
 
 
 def single_walker(
@@ -151,6 +160,33 @@ def cast_scene(
         plan = plan_person(rng, stage, seconds, behaviour, speed)
         cast.append(_finish(rng, index, behaviour, "solo", None, body, plan, t_s, step_hz, speed, schedule))
     return cast
+
+
+def cast_standing(
+    rng: np.random.Generator, camera: Camera, t_s: np.ndarray, people: int, request: ShowRequestPlan,
+    phone_probability: float = 0.6, rider_kind: str | None = None,
+) -> tuple[list[Person], int]:
+    """``people`` people standing, one of them the rider (who holds a phone in front and answers ``request`` as
+    :func:`~training.sim.gestures.rider_answer` draws, or as ``rider_kind`` says); returns the cast and the
+    rider's index. A bystander with a phone keeps it as a stander does; what their hand does is drawn by
+    :func:`~training.sim.gestures.bystander_answer`."""
+    seconds = float(t_s[-1])
+    stage = Stage(tan_half_fov=float(np.tan(camera.hfov_rad / 2.0)))
+    rider = int(rng.integers(people))
+    cast: list[Person] = []
+    for index in range(people):
+        body = random_body(rng)
+        if index == rider:
+            schedule: PlacementSchedule | None = PlacementSchedule("front")
+            gesture = rider_answer(rng, request, rider_kind)
+        else:
+            schedule = _schedule(rng, bool(rng.random() < phone_probability), seconds, False)
+            gesture = bystander_answer(rng, seconds)
+        step_hz, speed = _gait(rng, body, schedule is not None and schedule.first == "front")
+        plan = plan_person(rng, stage, seconds, "stand", speed)
+        cast.append(_finish(rng, index, "stand", "solo", None, body, plan, t_s, step_hz, speed, schedule,
+                            gesture=gesture))
+    return cast, rider
 
 
 def _schedule(rng: np.random.Generator, carries: bool, seconds: float, walking: bool) -> PlacementSchedule | None:

@@ -10,7 +10,8 @@ Layout under ``out`` (what :mod:`training.dataset` reads: recording folders side
     test_00000/ ...
 
 Scene seeds are derived from the data set seed, the split name and the scene number, so every
-scene can be regenerated alone and the folder is the same whatever the worker count.
+scene can be regenerated alone and the folder is the same whatever the worker count. A rerun into the same
+folder keeps the scenes an interrupted run finished (their truth.json is written last).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ class DatasetOptions:
     test: int = 40
     seconds: float = 30.0
     workers: int = 1
+    world: str = "studio"
 
 
 def scene_seed(dataset_seed: int, split: str, index: int) -> int:
@@ -45,9 +47,41 @@ def scene_seed(dataset_seed: int, split: str, index: int) -> int:
     return zlib.crc32(f"{dataset_seed}/{split}/{index}".encode()) ^ (dataset_seed << 32)
 
 
-def _make(job: tuple[str, int, int, float, str]) -> dict[str, object]:
-    split, index, seed, seconds, folder = job
-    summary = simulate_scene(SceneOptions(seed=seed, seconds=seconds), folder)
+WORLDS = ("studio", "street")
+"""The simulator's worlds: ``studio`` (training.sim's scene) and ``street`` (training.sim.street)."""
+
+
+def simulate_world_scene(world: str, seed: int, seconds: float, folder: str | Path, people: int | None = None):  # noqa: ANN201
+    """One scene of ``world`` into ``folder``; returns its summary (folder, people, devices, frames, timings_s)."""
+    if world == "studio":
+        return simulate_scene(SceneOptions(seed=seed, seconds=seconds, people=people), folder)
+    if world == "street":
+        from training.sim.street.scene import simulate_street_scene  # noqa: PLC0415
+
+        return simulate_street_scene(seed, folder, people=people, seconds=seconds)
+    raise ValueError(f"unknown world {world!r} (known: {', '.join(WORLDS)})")
+
+
+def _made_before(split: str, index: int, seed: int, seconds: float, folder: Path) -> dict[str, object] | None:
+    """The manifest entry of a scene an interrupted run already finished (truth.json is written last)."""
+    truth_path = folder / "truth.json"
+    if not truth_path.is_file():
+        return None
+    truth = json.loads(truth_path.read_text())
+    simulation = truth.get("simulation", {})
+    if simulation.get("seed") != seed or simulation.get("seconds") != seconds:
+        return None
+    frames = sum(1 for _ in (folder / "frames.csv").open()) - 1
+    return {"split": split, "index": index, "seed": seed, "folder": folder.name, "people": len(truth["people"]),
+            "devices": sorted(truth["devices"]), "frames": frames, "timings_s": {}, "resumed": True}
+
+
+def _make(job: tuple[str, int, int, float, str, str]) -> dict[str, object]:
+    split, index, seed, seconds, folder, world = job
+    done = _made_before(split, index, seed, seconds, Path(folder))
+    if done is not None:
+        return done
+    summary = simulate_world_scene(world, seed, seconds, folder)
     return {
         "split": split,
         "index": index,
@@ -66,7 +100,7 @@ def make_dataset(options: DatasetOptions, out: str | Path, progress: bool = True
     root.mkdir(parents=True, exist_ok=True)
     counts = {"train": options.train, "val": options.validation, "test": options.test}
     jobs = [
-        (split, index, scene_seed(options.seed, split, index), options.seconds, str(root / f"{split}_{index:05d}"))
+        (split, index, scene_seed(options.seed, split, index), options.seconds, str(root / f"{split}_{index:05d}"), options.world)
         for split in SPLITS
         for index in range(counts[split])
     ]
@@ -87,7 +121,8 @@ def make_dataset(options: DatasetOptions, out: str | Path, progress: bool = True
     splits = {split: [str(s["folder"]) for s in scenes if s["split"] == split] for split in SPLITS}
     (root / "splits.json").write_text(json.dumps(splits, indent=1) + "\n")
     manifest = {
-        "generator": GENERATOR,
+        "generator": GENERATOR if options.world == "studio" else f"training.sim/{options.world}",
+        "world": options.world,
         "simulated": True,
         "options": asdict(options),
         "splits": splits,

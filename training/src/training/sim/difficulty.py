@@ -11,10 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from vehicle_sdk.evaluation import AccuracyTable, format_table
 
 from training.baselines.handcrafted import METHODS, cosine_distance, per_frame
 from training.dataset import feature_cache_path, load_split, scene_split
-from training.evaluation import BUCKETS, AccuracyTable, markdown_table, random_guess, score
+from training.evaluation import BUCKETS, random_guess, score
 from training.sim.figures import table_png
 from training.windows import WindowSet
 
@@ -78,7 +79,7 @@ def baseline_table(
         f"Simulated test split: {len(scenes)} scenes ({len(listed) - len(scenes)} listed without a feature cache "
         f"left out), {sum(first.total.values())} samples, "
         f"{first.low_motion_excluded} low-motion and {first.single_candidate_excluded} single-candidate "
-        "samples excluded.\n\n" + markdown_table(rows)
+        "samples excluded.\n\n" + format_table(rows)
     )
     if png is not None:
         _draw(rows, len(scenes), png)

@@ -85,3 +85,19 @@ def orthonormalise(rotation: np.ndarray) -> np.ndarray:
         u[flip, :, -1] *= -1.0
         fixed = u @ vt
     return fixed
+
+
+def intrinsic_matrix(fx_px: float, fy_px: float, cx_px: float, cy_px: float) -> np.ndarray:
+    """[3, 3] pinhole camera matrix K."""
+    return np.array([[fx_px, 0.0, cx_px], [0.0, fy_px, cy_px], [0.0, 0.0, 1.0]])
+
+
+def pinhole_project(camera_points_m: np.ndarray, fx_px: float, fy_px: float, cx_px: float, cy_px: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(pixels [..., 2], depth_m [...]) of camera-frame points [..., 3] (OpenCV axes, z = depth).
+
+    Points at depth ≤ 0.05 m are divided by 0.05 m so the result stays finite (callers drop them by depth).
+    """
+    depth = np.maximum(camera_points_m[..., 2], 0.05)
+    px = np.stack([fx_px * camera_points_m[..., 0] / depth + cx_px, fy_px * camera_points_m[..., 1] / depth + cy_px], -1)
+    return px, camera_points_m[..., 2]

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from phone_sdk.samples import physical_acceleration_to_core_motion_g
+from shared_proto.imu.samples import physical_acceleration_to_core_motion_g
 
 from training.sim.geometry import axis_angle, body_rate_radps, quaternion_wxyz, rot_z
 from training.sim.phone import PhoneTrajectory

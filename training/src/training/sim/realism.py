@@ -15,9 +15,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-from phone_sdk.grid import UniformImuSeries
-from phone_sdk.pipeline import process_recording
-from phone_sdk.recording import CoreMotionRecording, read_tyrex_ios
+from shared_proto.imu.grid import UniformImuSeries
+from shared_proto.imu.pipeline import process_recording
+from shared_proto.imu.recording import CoreMotionRecording, read_tyrex_ios
 
 from training.sim.cast import single_walker
 from training.sim.imu import random_clock, random_errors, simulate_imu

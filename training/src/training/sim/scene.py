@@ -1,8 +1,9 @@
-"""One simulated scene, written as a recording folder (DESIGN.md "Recording folder").
+"""One simulated scene, written as a recording folder (docs/contracts.md, "Recording folder").
 
     seed -> camera, background, people (paths, bodies, phones) on a 300 Hz grid
          -> video.mp4 + frames.csv (30 fps), imu/<device>.csv (Core Motion style),
             detections.txt + keypoints.csv (a detector's and tracker's view), truth.json
+            (+ requests.jsonl in a standing scene: the vehicle's show request to the rider)
 
 Everything follows from the seed: the same options give the same folder.
 """
@@ -16,13 +17,16 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from phone_sdk.recording import write_recording_csv
+from shared_proto.imu.recording import write_recording_csv
+from vehicle_sdk.gesture import rhythm_ms
 from vehicle_sdk.perception.recording import Scene, write_frames_csv, write_keypoints, write_mot_detections, write_scene
+from vehicle_sdk.show_requests_file import RecordedShowRequest, write_show_requests
 
 from training.sim.annotate import Annotations, annotate
 from training.sim.appearance import random_appearance, render_background
 from training.sim.camera import VIDEO_SIZE_PX, random_camera
-from training.sim.cast import Person, cast_scene
+from training.sim.cast import Person, cast_scene, cast_standing
+from training.sim.gestures import plan_request
 from training.sim.imu import random_clock, random_errors, simulate_imu
 from training.sim.render import FrameRenderer, person_textures
 
@@ -44,6 +48,11 @@ class SceneOptions:
         video_size_px: (width, height) of the video.
         phone_probability: chance that a person carries a phone (at least one always does).
         start_utc_ns: UTC of frame 0 (drawn from the seed, within 2026, when None).
+        standing: everyone stands, and the vehicle sends the rider (one phone, held in front) a show request that
+            the rider answers or not, while bystanders may wave or answer another vehicle
+            (:func:`training.sim.cast.cast_standing`); the request goes to ``requests.jsonl``.
+        rider_answer: in a standing scene, how the rider answers (``training.sim.gestures.RIDER_ANSWERS``);
+            None: drawn.
     """
 
     seed: int
@@ -53,6 +62,8 @@ class SceneOptions:
     video_size_px: tuple[int, int] = VIDEO_SIZE_PX
     phone_probability: float = 0.6
     start_utc_ns: int | None = None
+    standing: bool = False
+    rider_answer: str | None = None
 
 
 @dataclass(frozen=True)
@@ -85,7 +96,11 @@ def simulate_scene(options: SceneOptions, out: str | Path) -> SceneSummary:
         start_utc_ns = 1_767_225_600_000_000_000 + int(rng.integers(0, 360 * 86400)) * 1_000_000_000
     camera = random_camera(rng, options.video_size_px)
     t_s = np.arange(int(round(options.seconds * FINE_HZ)) + 1) / FINE_HZ
-    cast = cast_scene(rng, camera, t_s, people, options.phone_probability)
+    request = plan_request(rng, options.seconds) if options.standing else None
+    if request is not None:
+        cast, rider = cast_standing(rng, camera, t_s, people, request, options.phone_probability, options.rider_answer)
+    else:
+        cast = cast_scene(rng, camera, t_s, people, options.phone_probability)
     timings["motion"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
@@ -152,6 +167,10 @@ def simulate_scene(options: SceneOptions, out: str | Path) -> SceneSummary:
     write_mot_detections(folder / "detections.txt", annotations.detections)
     write_keypoints(folder / "keypoints.csv", annotations.detections)
     truth = _truth(options, camera.as_json(), cast, devices, annotations, start_utc_ns)
+    if request is not None:
+        write_show_requests(folder, [RecordedShowRequest(device_name(cast[rider]), 1,
+                                                         start_utc_ns + int(round(request.start_s * 1e9)),
+                                                         tuple(rhythm_ms(request.beats_s)))])
     (folder / "truth.json").write_text(json.dumps(truth, indent=1) + "\n")
     timings["annotate"] = time.perf_counter() - clock
     return SceneSummary(folder, len(cast), sorted(devices), frame_count, timings)
@@ -189,6 +208,8 @@ def _truth(
             "placements": [],
             "tracks": spans,
         }
+        if person.gesture is not None:
+            entry["gesture"] = person.gesture.as_json()
         if person.phone is not None and person.schedule is not None:
             name = device_name(person)
             entry["device"], entry["placements"] = name, person.schedule.as_json()

@@ -4,7 +4,7 @@ Joints are world points in metres ([T, J, 3], order :data:`JOINTS`). Walking fol
 kinematic description of gait: the pelvis bobs at the step frequency and sways at the stride
 frequency, the arms swing opposite to the legs, the knees bend in the swing phase. The right arm
 can be posed holding a phone in front (texting) or at the ear, blended smoothly with the swinging
-arm when the placement changes.
+arm when the placement changes, and raised above the head (a show-request answer, a wave).
 """
 
 from __future__ import annotations
@@ -134,7 +134,8 @@ def _frame_along(along: np.ndarray, left: np.ndarray) -> np.ndarray:
     return np.stack([a, lat, np.cross(a, lat)], axis=-1)
 
 
-def articulate(body: Body, root: RootMotion, hold_front: np.ndarray, hold_ear: np.ndarray) -> Pose:
+def articulate(body: Body, root: RootMotion, hold_front: np.ndarray, hold_ear: np.ndarray,
+               raise_right: np.ndarray | None = None) -> Pose:
     """Joint positions of ``body`` following ``root``.
 
     Args:
@@ -142,6 +143,8 @@ def articulate(body: Body, root: RootMotion, hold_front: np.ndarray, hold_ear: n
         root: ground track on the fine grid (T samples).
         hold_front: [T] weight in [0, 1] of the right hand holding a phone in front of the chest.
         hold_ear: [T] weight in [0, 1] of the right hand holding a phone at the ear.
+        raise_right: [T] weight in [0, 1] of the right hand raised in front of and above the head, over
+            whatever else it does (``training.sim.gestures``); None: never raised.
     """
     s = body.scale
     theta, amp = root.phase_rad, root.amplitude
@@ -194,6 +197,12 @@ def articulate(body: Body, root: RootMotion, hold_front: np.ndarray, hold_ear: n
     ear_elbow = shoulders[1] + _apply(trunk, np.tile([0.14 * s, -0.10 * s, -0.12 * s], (count, 1)))
     r_hand = free[:, None] * r_hand_free + hold_front[:, None] * front_hand + hold_ear[:, None] * ear_hand
     r_elbow = free[:, None] * r_elbow_free + hold_front[:, None] * front_elbow + hold_ear[:, None] * ear_elbow
+    if raise_right is not None:
+        lift = np.clip(np.asarray(raise_right, dtype=np.float64), 0.0, 1.0)[:, None]
+        raised_hand = head + _apply(trunk, np.tile([0.22 * s, -0.12 * s, 0.16 * s], (count, 1)))
+        raised_elbow = shoulders[1] + _apply(trunk, np.tile([0.14 * s, -0.10 * s, 0.16 * s], (count, 1)))
+        r_hand = (1.0 - lift) * r_hand + lift * raised_hand
+        r_elbow = (1.0 - lift) * r_elbow + lift * raised_elbow
     if body.two_handed_texting:
         support = hold_front[:, None]
         l_hand = (1.0 - support) * l_hand + support * (front_hand + _apply(trunk, np.tile([0.0, 0.07 * s, 0.0], (count, 1))))
