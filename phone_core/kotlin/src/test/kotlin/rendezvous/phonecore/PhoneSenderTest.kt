@@ -1,0 +1,121 @@
+package rendezvous.phonecore
+
+import java.io.BufferedReader
+import java.io.File
+import java.net.ServerSocket
+import java.nio.file.Files
+import java.util.concurrent.CountDownLatch
+import java.util.concurrent.TimeUnit
+import java.util.concurrent.atomic.AtomicReference
+import kotlin.math.sin
+import org.junit.jupiter.api.Assertions.assertEquals
+import org.junit.jupiter.api.Assertions.assertTrue
+import org.junit.jupiter.api.Test
+import org.junit.jupiter.api.assertThrows
+
+/**
+ * The Kotlin binding against the Python vehicle (`tests/phone_core/vehicle.py`, a `vehicle_sdk.VehicleReceiver`):
+ * a sender is created, pushes samples, and receives the vehicle's signed match result through its callback.
+ */
+class PhoneSenderTest {
+    private val repo = File(System.getProperty("rendezvous.repo")).canonicalFile
+    private val python = System.getProperty("rendezvous.python")
+    private val ride = "ride-kotlin-1"
+    private val vehicleId = "vehicle-kotlin"
+
+    private fun run(vararg command: String): String {
+        val process = ProcessBuilder(python, *command).directory(repo).redirectErrorStream(true).start()
+        val out = process.inputStream.bufferedReader().readText()
+        check(process.waitFor(60, TimeUnit.SECONDS) && process.exitValue() == 0) { "${command.joinToString(" ")} failed: $out" }
+        return out
+    }
+
+    private fun firstWordStarting(text: String, prefix: String) = text.split(Regex("\\s+")).first { it.startsWith(prefix) }
+
+    private fun BufferedReader.waitForLine(timeoutS: Long, predicate: (String) -> Boolean): String {
+        val found = AtomicReference<String>()
+        val reader = Thread {
+            while (true) {
+                val line = readLine() ?: break
+                if (predicate(line)) {
+                    found.set(line)
+                    break
+                }
+            }
+        }.apply { isDaemon = true; start() }
+        reader.join(TimeUnit.SECONDS.toMillis(timeoutS))
+        return found.get() ?: error("no such line within $timeoutS s")
+    }
+
+    @Test
+    fun `a ride key is 32 private and 32 public bytes and keys differ`() {
+        val first = RideKey.generate()
+        assertEquals(32, first.publicBytes.size)
+        assertEquals(43, first.publicText.length)
+        assertTrue(!first.publicBytes.contentEquals(RideKey.generate().publicBytes))
+    }
+
+    @Test
+    fun `a sender without a valid vehicle key is refused with the core's reason`() {
+        val error = assertThrows<PhoneCoreException> {
+            PhoneSender.start(SenderOptions(ride, "rdzv-vehicle-v1:nonsense", RideKey.generate(), "rdzv-ticket-v1:AA")) {}
+        }
+        assertTrue(error.message!!.startsWith("vehicle key"), error.message)
+    }
+
+    @Test
+    fun `the sender streams to the Python vehicle and gets its signed match result`() {
+        val dir = Files.createTempDirectory("phone-core-kotlin").toFile()
+        val vehicleKey = firstWordStarting(
+            run("-m", "vehicle_sdk", "keygen", "--vehicle-id", vehicleId, "--out", "$dir/vehicle.key"), "rdzv-vehicle-v1:",
+        )
+        val bookingKey = firstWordStarting(
+            run("-m", "shared_proto.booking", "keygen", "--booking-id", "kotlin-booking", "--out", "$dir/booking.key"), "rdzv-booking-v1:",
+        )
+        val rideKey = RideKey.generate()
+        val ticket = firstWordStarting(
+            run("-m", "shared_proto.booking", "ticket", "--key", "$dir/booking.key", "--ride", ride,
+                "--rider-public-key=${rideKey.publicText}", "--vehicle-id", vehicleId),
+            "rdzv-ticket-v1:",
+        )
+        val port = ServerSocket(0).use { it.localPort }
+        val endpoint = "tcp/127.0.0.1:$port"
+        val vehicle = ProcessBuilder(python, "tests/phone_core/vehicle.py", "--keys", "$dir/vehicle.key", "--booking-key", bookingKey,
+            "--ride", ride, "--listen", endpoint).directory(repo).redirectError(ProcessBuilder.Redirect.INHERIT).start()
+        val vehicleOut = vehicle.inputStream.bufferedReader()
+        val vehicleIn = vehicle.outputStream.bufferedWriter()
+        try {
+            val delivered = CountDownLatch(1)
+            val notice = AtomicReference<MatchNotice>()
+            PhoneSender.start(SenderOptions(ride, vehicleKey, rideKey, ticket, connect = endpoint)) {
+                notice.set(it)
+                delivered.countDown()
+            }.use { sender ->
+                assertTrue(sender.waitForSubscriber(15.0), "the vehicle subscribed")
+                // 3 s of a phone swinging gently, pushed in real time as Core Motion delivers it.
+                for (chunk in 0 until 30) {
+                    val seconds = DoubleArray(10) { 100.0 + (chunk * 10 + it) * 0.01 }
+                    val user = DoubleArray(30) { if (it % 3 == 0) 0.05 * sin(seconds[it / 3] * 6.0) else 0.0 }
+                    val rotation = DoubleArray(30) { if (it % 3 == 2) 0.2 else 0.0 }
+                    sender.pushCoreMotion(seconds, user, rotation)
+                    Thread.sleep(100)
+                }
+                vehicleOut.waitForLine(20) { it.contains("\"${sender.grantId}\": ") && !it.contains("\"${sender.grantId}\": 0") }
+                vehicleIn.write("result\n")
+                vehicleIn.flush()
+                assertTrue(delivered.await(20, TimeUnit.SECONDS), "the match callback was called")
+                val stats = sender.stats()
+                assertEquals(Decision.MATCH, notice.get().decision)
+                assertEquals(3L, notice.get().trackId)
+                assertEquals(1L, stats.matchesDelivered)
+                assertTrue(stats.batchesSent >= 10, "batches sent: ${stats.batchesSent}")
+            }
+        } finally {
+            runCatching {
+                vehicleIn.write("quit\n")
+                vehicleIn.flush()
+            }
+            if (!vehicle.waitFor(20, TimeUnit.SECONDS)) vehicle.destroyForcibly()
+        }
+    }
+}
