@@ -15,7 +15,7 @@ On the validation and test splits, with the checkpoint's torch encoders (no retr
    stretch of steps), and a vote (the candidate nearest at the most steps).
 
 Rows 1 and 2 and the step weightings of 3 other than the card's rules average over every step, as the
-models they were tried on (run-f, run-i) were trained to. Accuracy is DESIGN.md's nearest-candidate rule, mean over N = 2..5 and pooled over N ≥ 2. SIMULATED.
+models they were tried on (run-f, run-i) were trained to. Accuracy is the nearest-candidate rule (docs/contracts.md), mean over N = 2..5 and pooled over N ≥ 2. SIMULATED.
 """
 
 from __future__ import annotations

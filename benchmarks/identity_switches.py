@@ -21,7 +21,7 @@ from vehicle_sdk.engine import read_calibration
 from vehicle_sdk.evaluate_command import Truth, labelled_sequences
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
 from vehicle_sdk.matching.calibration import ONE_WINDOW_FORGETTING, fit_evidence
-from vehicle_sdk.results import read_results
+from vehicle_sdk.results_file import read_results
 
 RULES = ("sequential", "one window alone")
 

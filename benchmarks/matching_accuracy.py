@@ -8,7 +8,7 @@ For every scene of the dataset's ``val_*`` and ``test_*`` folders (or prefixed o
 
 1. fits the evidence (τ_m, τ_g, δ and λ by sequential NLL, then the match threshold) on the validation scenes' distances (``evaluate --fit-calibration``'s
    fit), and decides the test scenes with them (``vehicle_sdk.engine.replay``);
-2. scores the test decisions with DESIGN.md's protocol: nearest-candidate accuracy per N, coverage and
+2. scores the test decisions with the evaluation protocol (docs/contracts.md): nearest-candidate accuracy per N, coverage and
    accuracy of ``match`` decisions, false matches in windows where the carrier is out of view, expected
    calibration error, seconds from the carrier's first sighting to the first correct match;
 3. one window alone, on the same windows: the evidence fitted on validation the same way but without memory
@@ -35,9 +35,9 @@ from pathlib import Path
 from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.ensemble import EncoderEnsemble, load_models
 from vehicle_sdk.engine import EngineOptions, MatchEngine, replay
-from vehicle_sdk.evaluate_command import Truth, add_scores, labelled_sequences, score_folder, seconds_to_first_match
+from vehicle_sdk.evaluate_command import Truth, labelled_sequences, score_folder, seconds_to_first_match
 from vehicle_sdk.evaluation import Score, format_table
-from vehicle_sdk.features import read_feature_cache, track_overlaps, window_features, window_starts
+from vehicle_sdk.features import read_feature_cache, window_steps
 from vehicle_sdk.locate import locate
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence
 from vehicle_sdk.matching.calibration import (
@@ -55,7 +55,7 @@ from vehicle_sdk.matching.calibration import (
     sequence_outcomes,
 )
 from vehicle_sdk.perception.recording import Recording
-from vehicle_sdk.results import read_results
+from vehicle_sdk.results_file import read_results
 
 
 def scenes(dataset: Path, split: str) -> list[Path]:
@@ -115,12 +115,12 @@ def one_window_decisions(tested: dict[Path, list], options: EvidenceOptions) -> 
     for folder, results in tested.items():
         truth = Truth.read(folder)
         again[folder] = replay(results, options)
-        add_scores(total, score_folder(again[folder], truth))
+        total.add(score_folder(again[folder], truth))
         dropped = {device: [t for t, _, _ in spans] for device, spans in truth.spans.items()}
-        add_scores(absent, score_folder(replay(results, options, dropped), truth))
+        absent.add(score_folder(replay(results, options, dropped), truth))
     first = [s for s in first_match_seconds(again).values() if s is not None]
-    return {"match_probability": options.match_probability, "coverage": total.as_dict()["coverage"],
-            "match_accuracy": total.as_dict()["match_accuracy"],
+    return {"match_probability": options.match_probability, "coverage": total.to_json()["coverage"],
+            "match_accuracy": total.to_json()["match_accuracy"],
             "rider_absent_false_match_rate": absent.false_match_rate_when_absent(),
             "phones_with_a_correct_match": len(first),
             "median_seconds_to_first_correct_match": statistics.median(first) if first else None}, again
@@ -151,7 +151,6 @@ def engine_cost_ms(encoders: Encoders | EncoderEnsemble, folder: Path, repeats: 
     """Median wall time of one engine decision (one phone, all candidates of a window), ms."""
     log = read_feature_cache(folder / "features.npz").log
     engine = MatchEngine(encoders, EngineOptions.from_card(encoders.card))
-    options = engine.options.feature_options()
     import numpy as np
 
     from vehicle_sdk.imu_window import ImuWindow
@@ -159,11 +158,10 @@ def engine_cost_ms(encoders: Encoders | EncoderEnsemble, folder: Path, repeats: 
     imu = ImuWindow(np.arange(450, dtype=np.int64), np.random.default_rng(0).normal(size=(450, 6)).astype(np.float32),
                     np.zeros(450, bool))
     timings = []
-    for start in window_starts(log.frame_count, options):
-        tracks = window_features(log, start, options)
+    for step in window_steps(log, engine.options.feature_options()):
         for _ in range(repeats):
             began = time.perf_counter()
-            engine.decide("bench", start, tracks, imu, None, track_overlaps(log, start, options.window_frames))
+            engine.decide_window(step, {"bench": imu})
             timings.append((time.perf_counter() - began) * 1e3)
     return statistics.median(timings)
 
@@ -197,7 +195,7 @@ def main() -> None:
     confidences, correct, first, absent_confidences = [], [], [], []
     for folder, results in tested.items():
         truth = Truth.read(folder)
-        add_scores(total, score_folder(results, truth))
+        total.add(score_folder(results, truth))
         fps = Recording.open(folder).scene.fps
         first += [s for s in seconds_to_first_match(results, truth, fps).values() if s is not None]
         for result in results:
@@ -207,14 +205,14 @@ def main() -> None:
                 correct.append(result.track_id == carrier)
         dropped = {device: [t for t, _, _ in spans] for device, spans in truth.spans.items()}
         hidden = replay(results, evidence, dropped)
-        add_scores(absent_total, score_folder(hidden, truth))
+        absent_total.add(score_folder(hidden, truth))
         # With the rider hidden, whatever track a window names is wrong: its confidence should be low.
         absent_confidences += [r.confidence for r in hidden if r.device in truth.spans and r.distances
                                and r.decision is not Decision.INSUFFICIENT_MOTION]
     devices = sum(len({r.device for r in results if r.device in Truth.read(f).spans}) for f, results in tested.items())
     alone_summary, alone_results = one_window_decisions(tested, one_window)
     summary = {
-        "test": total.as_dict(),
+        "test": total.to_json(),
         "expected_calibration_error_rider_present": (expected_calibration_error(reliability(confidences, correct))
                                                      if confidences else None),
         "expected_calibration_error_present_and_absent": (
@@ -240,7 +238,8 @@ def main() -> None:
     summary["decision_rates_one_window_alone"] = asdict(decision_rates(test_sequences, one_window))
     print(format_table({"engine (nearest candidate)": total}))
     print(json.dumps({k: v for k, v in summary.items() if k != "test"}, indent=2))
-    print(json.dumps({k: total.as_dict()[k] for k in ("coverage", "match_accuracy", "false_match_rate_when_absent", "excluded")}))
+    print(json.dumps({k: total.to_json()[k] for k in ("coverage", "match_accuracy", "false_match_rate_when_absent", "low_motion_excluded",
+                                                "single_candidate_excluded", "carrier_not_in_view")}))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
     if args.curves:

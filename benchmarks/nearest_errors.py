@@ -26,7 +26,7 @@ import numpy as np
 from vehicle_sdk.evaluate_command import Truth
 from vehicle_sdk.features import PerceptionLog, read_feature_cache
 from vehicle_sdk.matching import Decision
-from vehicle_sdk.results import read_results
+from vehicle_sdk.results_file import read_results
 
 HEIGHT_BINS_PX = (0, 40, 60, 90, 140, np.inf)
 SHARE_BINS = (0.0, 0.6, 0.8, 1.01)

@@ -23,6 +23,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from vehicle_sdk.boxes import pairwise_iou  # noqa: E402
 from vehicle_sdk.perception.detectors import PersonDetector, create_detector  # noqa: E402
 from vehicle_sdk.perception.draw import draw_front_end  # noqa: E402
 from vehicle_sdk.perception.pipeline import FrameResult, FrontEnd, FrontEndOptions  # noqa: E402
@@ -35,23 +36,11 @@ CLIPS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real_v
 MAX_FRAMES = 300  # the one long clip (1394 frames at 10 fps) is cut here
 
 
-def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """[len(a), len(b)] IoU of xyxy boxes."""
-    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
-    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
-    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
-    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
-    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
-    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
-    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    return inter / np.maximum(area_a[:, None] + area_b[None] - inter, 1e-9)
-
-
 def matches(found: np.ndarray, reference: np.ndarray) -> int:
     """Greedy one-to-one matches at IoU ≥ 0.5."""
     if not len(found) or not len(reference):
         return 0
-    overlap = iou(found, reference)
+    overlap = pairwise_iou(found, reference)
     count = 0
     while overlap.size and overlap.max() >= 0.5:
         i, j = np.unravel_index(np.argmax(overlap), overlap.shape)

@@ -39,13 +39,14 @@ from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey
 
-from phone_sdk.batch import BATCH_SAMPLES, Batcher, decode_batch
-from phone_sdk.consent import BatchSealer, DeviceKey, Grant, create_grant, open_sealed_batch, pad_batch
-from phone_sdk.grid import SAMPLE_PERIOD_NS
-from phone_sdk.pipeline import ImuPipeline, process_recording
-from phone_sdk.recording import AndroidRecording, read_tyrex_ios, real_recordings
+from shared_proto.batch import BATCH_SAMPLES, Batcher, decode_batch
+from phone_sdk.consent import DeviceKey, Grant, create_grant
+from shared_proto.sealing import BatchSealer, open_sealed_batch, pad_batch
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS
+from shared_proto.imu.pipeline import ImuPipeline, process_recording
+from shared_proto.imu.recording import AndroidRecording, read_tyrex_ios, real_recordings
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
-from phone_sdk.zenoh_config import session_config
+from shared_proto.zenoh_config import session_config
 from rendezvous.v1 import booking_pb2, common_pb2, consent_pb2
 from shared_proto import contract
 from shared_proto.booking import BookingKey
@@ -258,7 +259,7 @@ def close_after_vehicle_vanished(recording, vehicle, secret_hex: str) -> dict:
     )
     assert subscriber.stdout.readline().strip() == "ready"
     device_key, ticket = ride_key_and_ticket()
-    sender = PhoneSender(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle, device_key=device_key, ticket=ticket,
+    sender = PhoneSender.create(PhoneSenderOptions(ride_id=RIDE, vehicle_key=vehicle, device_key=device_key, ticket=ticket,
                                             connect_endpoints=(f"tcp/127.0.0.1:{relay_port}",)))
     sender.wait_for_subscriber(5.0)
     sender.push_core_motion(recording.seconds_since_boot[:200], recording.user_acceleration_g[:200], recording.rotation_rate_radps[:200])
@@ -276,7 +277,7 @@ def pipeline_cpu(recording, batch_samples: int, vehicle, chunk: int) -> dict:
     batch size is what a live phone pays; chunk = 1 shows why it buffers."""
     pipeline = ImuPipeline()
     grant = bench_grant(vehicle, 0)
-    batcher, sealer = Batcher(0, grant.fields, batch_samples), BatchSealer(grant)
+    batcher, sealer = Batcher(0, grant.fields, batch_samples), BatchSealer(grant.batch_key, grant.ride_id, grant.grant_id)
     received = 1_796_000_000_000_000_000 + np.rint(recording.seconds_since_boot * 1e9).astype(np.int64) + 2_000_000
     start = time.process_time()
     for i in range(0, len(recording), chunk):
@@ -308,7 +309,7 @@ def batch_sizes(vehicle: str, smallest_buckets: list[int], batch_samples: int = 
         grant = bench_grant(vehicle, series.start_utc_ns)
         batcher = Batcher(grant.not_before_utc_ns, grant.fields, batch_samples)
         batches = batcher.push(series) + batcher.flush()
-        sealer = BatchSealer(grant)
+        sealer = BatchSealer(grant.batch_key, grant.ride_id, grant.grant_id)
         data_s = len(series) * SAMPLE_PERIOD_NS / 1e9
         sealed, past = {}, {}
         for size in [0, *smallest_buckets]:

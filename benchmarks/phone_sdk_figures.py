@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from phone_sdk.clock import BootClockEstimator
-from phone_sdk.pipeline import process_recording
-from phone_sdk.recording import read_tyrex_ios
-from phone_sdk.samples import core_motion_user_acceleration_to_mps2
+from shared_proto.imu.clock import BootClockEstimator
+from shared_proto.imu.pipeline import process_recording
+from shared_proto.imu.recording import read_tyrex_ios
+from shared_proto.imu.samples import core_motion_user_acceleration_to_mps2
 
 REPO = Path(__file__).resolve().parents[1]
 TEXTING = REPO / ".." / "shared" / "data" / "real_imu" / "tyrex" / "ios" / "Guillaume_iPhone5_NoDist_Texting"
@@ -43,7 +43,7 @@ def pipeline_figure(plt, path: Path) -> None:
         axis.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper right")
     axes[1].set_xlabel("seconds")
-    figure.suptitle("Real TyRex iPhone 5 'Texting' recording through phone_sdk.pipeline (2 s while walking)")
+    figure.suptitle("Real TyRex iPhone 5 'Texting' recording through shared_proto.imu.pipeline (2 s while walking)")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
 

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from phone_sdk.filters import Biquad
-from phone_sdk.grid import GridResampler, concatenate
-from phone_sdk.recording import AndroidRecording, real_recordings
-from phone_sdk.samples import FixedBootClock, from_android, from_core_motion
+from shared_proto.imu.filters import Biquad
+from shared_proto.imu.grid import GridResampler, concatenate
+from shared_proto.imu.recording import AndroidRecording, real_recordings
+from shared_proto.imu.samples import FixedBootClock, from_android, from_core_motion
 
 REPO = Path(__file__).resolve().parents[1]
 RATE_HZ = 100.0

@@ -45,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from phone_sdk.consent import DeviceKey
     from shared_proto.booking import BookingKey, ticket_to_text
+    from shared_proto.grant_id import GrantId
 
     from vehicle_sdk.receiver import CoreLimits, VehicleReceiver, VehicleReceiverOptions
     from vehicle_sdk.vehicle_keys import VehicleKeys
@@ -58,9 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     events: dict[tuple[str, bool], float] = {}
     changed = threading.Condition()
 
-    def on_presence(ride_id: str, grant_hex: str, present: bool) -> None:
+    def on_presence(ride_id: str, grant_id: GrantId, present: bool) -> None:
         with changed:
-            events[(grant_hex, present)] = time.monotonic()
+            events[(grant_id.hex(), present)] = time.monotonic()
             changed.notify_all()
 
     def wait_for(key: tuple[str, bool] | None, timeout_s: float = 20.0) -> float:

@@ -27,7 +27,7 @@ import threading
 import time
 
 import numpy as np
-from phone_sdk.batch import BATCH_SAMPLES
+from shared_proto.batch import BATCH_SAMPLES
 
 PERIOD_NS = 10_000_000
 
@@ -50,7 +50,7 @@ def _ride_of(phone: int, args: argparse.Namespace) -> str:
 
 
 def _zenoh_config(listen: str | None = None, connect: str | None = None):
-    from phone_sdk.zenoh_config import session_config
+    from shared_proto.zenoh_config import session_config
 
     return session_config(listen=[listen] if listen else (), connect=[connect] if connect else ())
 
@@ -62,9 +62,10 @@ def run_swarm(args: argparse.Namespace) -> int:
     phone's grant carries its ticket for that phone's ride key, its ride and its vehicle.
     """
     import zenoh
-    from phone_sdk.batch import encode_batch, sequence_of
-    from phone_sdk.consent import BatchSealer, DeviceKey, answer_clock_probe, create_grant
-    from phone_sdk.grid import UniformImuSeries
+    from shared_proto.batch import encode_batch, sequence_of
+    from phone_sdk.consent import DeviceKey, answer_clock_probe, create_grant
+    from shared_proto.sealing import BatchSealer
+    from shared_proto.imu.grid import UniformImuSeries
     from shared_proto.booking import BookingKey
     from shared_proto.identity import vehicle_key_from_text
     from shared_proto.keys import clock_key, grant_key, imu_key, phone_alive_key
@@ -96,7 +97,7 @@ def run_swarm(args: argparse.Namespace) -> int:
 
             entities.append(session.declare_queryable(clock_key(ride, grant.grant_id), answer))
         publisher = session.declare_publisher(imu_key(ride, grant.grant_id), congestion_control=zenoh.CongestionControl.BLOCK)
-        phones.append((grant, BatchSealer(grant), publisher))
+        phones.append((grant, BatchSealer(grant.batch_key, grant.ride_id, grant.grant_id), publisher))
     print(f"ready {booking.public_text}", flush=True)
     if sys.stdin.readline().strip() != "go":
         return 1

@@ -7,6 +7,10 @@ members (they run one after the other). With ``--untrained`` it exports freshly 
 of the default size to a temporary folder instead (latency does not depend on the weights).
 
     .venv/bin/python benchmarks/training_encoder_latency.py [--models models] [--superpixels 8] [--repeats 200]
+
+This times the whole visual graph on every row, as the vehicle ran it until 2026-12-22; the vehicle now runs its
+body part once per person (``vehicle_sdk.encoder_graphs``). ``benchmarks/engine_latency.py`` times what the engine
+does per window and phone, by part, on real window inputs.
 """
 
 from __future__ import annotations

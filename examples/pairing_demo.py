@@ -12,7 +12,13 @@ data. What is real: the separate phone processes (phone_sdk replay, real time), 
 loopback, the consent grants and encryption, the vehicle's receiver, perception (OpenCV flow,
 temporal superpixels, tracking on the scene's recorded detections) and the ONNX encoders in models/.
 
+With ``--standing`` the scene is the hard case a show request is for: everyone stands, the vehicle asks
+the rider's phone for a rhythm (the request the simulator recorded), the rider raises the phone on the
+beats, bystanders may wave or answer another vehicle, and the vehicle matches the person who moved on the
+beats at the phone's reaction time.
+
     python examples/pairing_demo.py [--people 4] [--seconds 20] [--seed 3] [--out DIR]
+    python examples/pairing_demo.py --standing --seconds 16 --seed 7
 """
 
 from __future__ import annotations
@@ -38,7 +44,8 @@ from vehicle_sdk.encoders import ModelCardError, ModelsMissingError, default_mod
 from vehicle_sdk.ensemble import read_models_card
 from vehicle_sdk.evaluate_command import NOT_IN_VIEW, Truth, score_folder, seconds_to_first_match
 from vehicle_sdk.matching import Decision
-from vehicle_sdk.results import read_results
+from vehicle_sdk.results_file import read_results
+from vehicle_sdk.show_requests_file import read_show_requests
 from vehicle_sdk.visualize import draw_caption, draw_timeline, write_png
 
 PYTHON = sys.executable
@@ -71,6 +78,12 @@ def choose_rider(truth_path: Path) -> tuple[str, int]:
     return best[1], best[2]
 
 
+def asked_rider(scene: Path) -> tuple[str, int]:
+    """The phone the recorded show request went to, and its carrier's track id."""
+    (request,) = read_show_requests(scene)
+    return request.device, int(json.loads((scene / "truth.json").read_text())["carriers"][request.device])
+
+
 def describe_models(folder: Path) -> tuple[bool, str]:
     """(usable, one honest sentence about what is in ``folder``)."""
     try:
@@ -100,10 +113,13 @@ def run_demo(args: argparse.Namespace) -> int:
 
     clock = time.monotonic()
     scene = out / "scene"
-    say(f"\n[1/4] simulating a {args.seconds:g} s street scene with {args.people} people carrying phones -> {scene}")
+    what = "standing people (the vehicle will ask its rider for a gesture)" if args.standing else \
+        "people carrying phones"
+    say(f"\n[1/4] simulating a {args.seconds:g} s street scene with {args.people} {what} -> {scene}")
+    standing = ["--standing", "--rider-answer", "answers"] if args.standing else []
     subprocess.run([PYTHON, "-m", "training.sim", "scene", "--seed", str(args.seed), "--people", str(args.people),
-                    "--seconds", str(args.seconds), "--out", str(scene)], check=True, stdout=subprocess.DEVNULL)
-    rider, rider_track = choose_rider(scene / "truth.json")
+                    "--seconds", str(args.seconds), *standing, "--out", str(scene)], check=True, stdout=subprocess.DEVNULL)
+    rider, rider_track = asked_rider(scene) if args.standing else choose_rider(scene / "truth.json")
     devices = sorted(p.stem for p in (scene / "imu").glob("*.csv"))
 
     say("[2/4] keys: this vehicle and another one; the booking's key; per phone a ride id, a fresh ride key and "
@@ -210,11 +226,19 @@ def _follow_vehicle(vehicle: subprocess.Popen, listening: threading.Event, truth
             distances = " ".join(f"#{t}:{d:.2f}" for t, d in event["distances"].items())
             say(f"  t={event['t_s']:5.1f}s  frames {start:3d}-{end:3d}  {event['decision']:19s} {named:4s} "
                 f"p={event['confidence']:.2f}  {mark:7s} ({rider_at}; {event['latency_ms']:.0f} ms after window)  {distances}")
+            if event.get("asked"):
+                beats = ", ".join(f"{b / 1000:.1f}" for b in event["asked"]["beats_ms"])
+                say(f"           -> asked the phone to raise it on the beats {beats} s ({event['asked']['because']})")
+            if event.get("answer"):
+                answer = event["answer"]
+                who = f"#{answer['track_id']} moved on the beats" if answer["track_id"] is not None else "nobody in view matched it"
+                say(f"           <- answer: the phone {'followed' if answer['phone_followed'] else 'did not follow'} "
+                    f"the rhythm (fit {answer['phone_score']:.2f}, {answer['phone_lag_s']:.1f} s reaction); {who}")
 
 
 def read_results_line(event: dict, device: str):
     """A decision line as a WindowResult of ``device`` (for looking up the truth of its window)."""
-    from vehicle_sdk.results import WindowResult
+    from vehicle_sdk.results_file import WindowResult
 
     return WindowResult(device, event["window_frames"][0], event["window_frames"][1], Decision(event["decision"]),
                         event["track_id"], None, event["confidence"], {int(t): d for t, d in event["distances"].items()})
@@ -241,7 +265,7 @@ def _summarise(out: Path, scene: Path, rider: str, rider_track: int, truth: Trut
         say(f"  match decisions naming the rider: {score.correct_match_decisions} of {score.match_decisions}; "
             f"match while the rider was out of view: {score.false_matches_when_absent} of "
             f"{score.carrier_absent_windows} windows")
-        say(f"  nearest candidate was the rider in {sum(score.correct.values())} of {sum(score.eligible.values())} "
+        say(f"  nearest candidate was the rider in {sum(score.correct.values())} of {sum(score.total.values())} "
             "windows with the rider among 2 or more people")
         say(f"  rider in view to first correct match: {'never, in this run' if first is None else f'{first:.1f} s'}")
         say("  (the vehicle says 'match' only once its evidence reaches the threshold fitted on validation scenes to"
@@ -281,6 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=3, help="the simulator's seed")
     parser.add_argument("--out", help="folder for the scene and outputs (default: a new temporary folder)")
     parser.add_argument("--models", help="models folder (default: models/)")
+    parser.add_argument("--standing", action="store_true",
+                        help="everyone stands; the vehicle asks the rider for a gesture and matches who answers")
     return run_demo(parser.parse_args(argv))
 
 

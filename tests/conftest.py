@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -11,18 +10,28 @@ from typing import Callable
 import pytest
 from hypothesis import settings
 
+from .waiting import free_port
+
 # Hypothesis fails an example that takes over 200 ms by default: a timed assertion, and these machines are
 # shared (a suite run beside a simulation failed on it). Speed is the benchmarks' business.
 settings.register_profile("untimed", deadline=None)
 settings.load_profile("untimed")
 
+REAL_IMU_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real_imu"
+
+
+@pytest.fixture(scope="session")
+def real_imu_dir() -> Path:
+    """The real phone recordings in ../shared/data beside the checkout (read in place)."""
+    if not REAL_IMU_DIR.exists():
+        pytest.fail(f"the real recordings are expected at {REAL_IMU_DIR} (../shared/data beside the checkout)")
+    return REAL_IMU_DIR
+
 
 @pytest.fixture
 def loopback_endpoint() -> str:
     """A Zenoh endpoint on a loopback TCP port nobody listens on right now (bound and released)."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    return f"tcp/127.0.0.1:{free_port()}"
 
 
 @pytest.fixture

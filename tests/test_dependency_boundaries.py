@@ -1,5 +1,6 @@
-"""The SDKs pull only what DESIGN.md allows them ("The house")."""
+"""The SDKs pull only what docs/contracts.md allows them ("The house")."""
 
+import ast
 import json
 import os
 import re
@@ -13,9 +14,11 @@ from packaging.requirements import Requirement
 
 REPO = Path(__file__).resolve().parents[1]
 
+VISION_AND_ML = {"torch", "opencv-python", "opencv-python-headless", "opencv-contrib-python", "onnxruntime"}
 FORBIDDEN = {
-    "rendezvous-phone-sdk": {"torch", "opencv-python", "opencv-python-headless", "opencv-contrib-python", "onnxruntime"},
-    "rendezvous-vehicle-sdk": {"torch"},
+    "rendezvous-shared-proto": VISION_AND_ML | {"rendezvous-phone-sdk", "rendezvous-vehicle-sdk"},
+    "rendezvous-phone-sdk": VISION_AND_ML,
+    "rendezvous-vehicle-sdk": {"torch", "rendezvous-phone-sdk"},
 }
 
 
@@ -42,20 +45,51 @@ def _requirement_closure(distribution: str) -> set[str]:
 @pytest.mark.parametrize("distribution", sorted(FORBIDDEN))
 def test_installed_sdk_metadata_requires_nothing_forbidden(distribution: str) -> None:
     closure = _requirement_closure(distribution)
-    assert "rendezvous-shared-proto" in closure
+    assert distribution == "rendezvous-shared-proto" or "rendezvous-shared-proto" in closure
     pulled = {_canonical(name) for name in FORBIDDEN[distribution]} & closure
     assert not pulled, f"{distribution} pulls {sorted(pulled)}"
 
 
-def test_the_phone_sdk_does_not_import_the_vision_or_ml_stack() -> None:
+def _imported_by_every_module_of(package: str, watched: tuple[str, ...]) -> list[str]:
+    """Which of ``watched`` are in sys.modules after importing every module of ``package`` (a fresh interpreter)."""
     code = (
-        "import sys, phone_sdk, pkgutil, importlib\n"
-        "for m in pkgutil.walk_packages(phone_sdk.__path__, 'phone_sdk.'):\n"
+        f"import sys, {package}, pkgutil, importlib\n"
+        f"for m in pkgutil.walk_packages({package}.__path__, '{package}.'):\n"
         "    if not m.name.endswith('__main__'): importlib.import_module(m.name)\n"
-        "print(sorted(n for n in ('torch', 'cv2', 'onnxruntime') if n in sys.modules))"
+        f"print(','.join(sorted(n for n in {watched!r} if n in sys.modules)))"
     )
     output = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
-    assert output.strip() == "[]"
+    return [name for name in output.strip().split(",") if name]
+
+
+def test_the_phone_sdk_does_not_import_the_vision_or_ml_stack() -> None:
+    assert _imported_by_every_module_of("phone_sdk", ("torch", "cv2", "onnxruntime")) == []
+
+
+def test_shared_proto_imports_neither_sdk_nor_the_vision_or_ml_stack() -> None:
+    watched = ("phone_sdk", "vehicle_sdk", "training", "torch", "cv2", "onnxruntime")
+    assert _imported_by_every_module_of("shared_proto", watched) == []
+
+
+def _imports(path: Path) -> set[str]:
+    """Top-level names of every module that a source file imports."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+@pytest.mark.parametrize(("source", "forbidden"), [("vehicle_sdk", {"phone_sdk", "training"}),
+                                                    ("shared_proto", {"phone_sdk", "vehicle_sdk", "training"}),
+                                                    ("phone_sdk", {"vehicle_sdk", "training"})])
+def test_the_arrows_point_one_way(source: str, forbidden: set[str]) -> None:
+    """shared_proto <- phone_sdk, shared_proto <- vehicle_sdk <- training: no file imports against them."""
+    offending = {str(path.relative_to(REPO)): sorted(_imports(path) & forbidden)
+                 for path in (REPO / source / "src").rglob("*.py") if _imports(path) & forbidden}
+    assert offending == {}
 
 
 @pytest.mark.slow

@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-from phone_sdk.zenoh_config import MAX_ZENOH_MESSAGE_BYTES
+from shared_proto.zenoh_config import MAX_ZENOH_MESSAGE_BYTES
 from shared_proto.keys import PREFIX, check_id, ride_tag
 
 # Everything the SDKs do on their ride's keys: pub/sub, queries and replies, liveliness.

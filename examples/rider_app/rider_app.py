@@ -8,13 +8,16 @@ rotation rate) and for how long. From then on the app pushes Core Motion samples
 hears back:
 
 - "the vehicle has found you": a MATCH decision sealed and signed by that vehicle (checked by the SDK);
-- "move your phone a little": the last 5 s moved too little to be matched (the paper's rule);
+- "move your phone a little": the last 5 s moved too little to be matched (the vehicle's still-phone rule);
+- "raise your phone and move it to the beat": the vehicle asks for a gesture (a signed show request the SDK
+  checked: the granted vehicle's, this ride's, fresh, at most one every 10 s); the app shows the text and
+  pulses the screen and haptics on each beat;
 - "sharing stopped": the rider cancelled (the grant is revoked, the vehicle deletes what it holds).
 
 Runnable: the sensor loop is fed from a Core-Motion-style recording in real time, standing in for
 CMMotionManager on a phone, and the booking backend is simulated in this script from a booking key
 file (``python -m shared_proto.booking keygen``), standing in for a server; everything else is what an
-app would call.
+app would call, and it uses only the phone SDK's public names (``from phone_sdk import ...``).
 
     python examples/rider_app/rider_app.py --ride RIDE --vehicle-key rdzv-vehicle-v1:... \\
         --booking-key booking.key --connect tcp/127.0.0.1:7447 --recording scene/imu/phone0.csv \\
@@ -26,16 +29,17 @@ from __future__ import annotations
 import argparse
 import base64
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from phone_sdk.consent import DeviceKey, parse_vehicle_key
-from phone_sdk.motion import MotionStatus
-from phone_sdk.recording import read_recording_csv
-from phone_sdk.sender import PhoneSender, PhoneSenderOptions
-from rendezvous.v1 import match_pb2
+from phone_sdk import DeviceKey, MatchNotice, MotionStatus, PhoneSender, PhoneSenderOptions, ShowPrompt
+
+# Stand-ins for what is not the app: the booking backend (a server) and the phone's sensors (a recording).
 from shared_proto.booking import BookingKey, ticket_to_text
+from shared_proto.identity import vehicle_key_from_text
+from shared_proto.imu.recording import read_recording_csv
 
 
 @dataclass(frozen=True)
@@ -60,7 +64,7 @@ class SimulatedBookingBackend:
     def book(self, ride_id: str, rider_public_text: str) -> Booking:
         """The booking of ``ride_id`` for the holder of the ride key ``rider_public_text`` (unpadded base64url)."""
         rider = base64.urlsafe_b64decode(rider_public_text + "=" * (-len(rider_public_text) % 4))
-        vehicle_id = parse_vehicle_key(self.vehicle_key).vehicle_id
+        vehicle_id = vehicle_key_from_text(self.vehicle_key).vehicle_id
         return Booking(ride_id, self.vehicle_key, ticket_to_text(self.key.issue(ride_id, rider, vehicle_id)))
 
 
@@ -75,14 +79,21 @@ class ConsentChoice:
 class ConsoleScreen:
     """The app's screen, as printed lines (a real app shows banners and haptics)."""
 
-    def vehicle_found(self, result: match_pb2.MatchResult) -> None:
-        print(f"APP: the vehicle has found you (confidence {result.confidence:.2f})", flush=True)
+    def vehicle_found(self, notice: MatchNotice) -> None:
+        print(f"APP: the vehicle has found you (confidence {notice.confidence:.2f})", flush=True)
 
     def move_phone(self, status: MotionStatus) -> None:
         print(f"APP: move your phone a little (motion {status.acceleration_std_mps2:.3f} m/s²)", flush=True)
 
     def motion_ok(self, status: MotionStatus) -> None:
         print("APP: motion is fine again", flush=True)
+
+    def show_prompt(self, prompt: ShowPrompt) -> None:
+        beats = ", ".join(f"+{offset / 1000:.1f} s" for offset in prompt.beat_offsets_ms)
+        print(f"APP: {prompt.text} (beats at {beats})", flush=True)
+
+    def beat(self, index: int, count: int) -> None:
+        print(f"APP: * beat {index}/{count} *  (screen flash, haptic pulse)", flush=True)
 
     def sharing_stopped(self) -> None:
         print("APP: sharing stopped; the vehicle deletes your motion data", flush=True)
@@ -95,19 +106,28 @@ class RiderApp:
                  connect: tuple[str, ...] = (), listen: tuple[str, ...] = ()) -> None:
         self.screen = screen
         self.found = False
-        self.sender = PhoneSender(PhoneSenderOptions(
+        self.sender = PhoneSender(PhoneSenderOptions(  # opens nothing yet: __enter__ starts it
             ride_id=booking.ride_id, vehicle_key=booking.vehicle_key, device_key=ride_key, ticket=booking.ticket,
             fields=consent.fields, validity_minutes=consent.minutes, connect_endpoints=connect, listen_endpoints=listen,
-            on_match=self._on_match, on_motion=self._on_motion))
+            on_match=self._on_match, on_motion=self._on_motion, on_show_request=self._on_show_request))
 
-    def _on_match(self, result: match_pb2.MatchResult) -> None:
+    def _on_match(self, notice: MatchNotice) -> None:
         # Only the first MATCH is announced: later windows keep confirming it.
-        if result.decision == match_pb2.DECISION_MATCH and not self.found:
+        if notice.is_match and not self.found:
             self.found = True
-            self.screen.vehicle_found(result)
+            self.screen.vehicle_found(notice)
 
     def _on_motion(self, status: MotionStatus) -> None:
         (self.screen.motion_ok if status.sufficient else self.screen.move_phone)(status)
+
+    def _on_show_request(self, prompt: ShowPrompt) -> None:
+        # Called on a Zenoh thread: show the text now and schedule the beats (a phone would schedule haptics).
+        self.screen.show_prompt(prompt)
+        for index, beat_utc_ns in enumerate(prompt.beat_utc_ns, start=1):
+            timer = threading.Timer(max(0.0, (beat_utc_ns - time.time_ns()) / 1e9), self.screen.beat,
+                                    (index, len(prompt.beat_utc_ns)))
+            timer.daemon = True
+            timer.start()
 
     def on_core_motion(self, seconds_since_boot, user_acceleration_g, rotation_rate_radps) -> None:
         """CMMotionManager's handler: pass the samples (s since boot, g, rad/s) on, stamped on arrival by the SDK."""
@@ -119,6 +139,7 @@ class RiderApp:
         self.screen.sharing_stopped()
 
     def __enter__(self) -> RiderApp:
+        self.sender.start()  # signs the grant, opens the Zenoh session, publishes the grant to the vehicle
         return self
 
     def __exit__(self, *exc_info: object) -> None:

@@ -18,3 +18,14 @@ def test_the_demo_runs_end_to_end_with_short_settings(tmp_path):
     for name in ("annotated.mp4", "summary.png", "results.jsonl"):
         assert (tmp_path / name).stat().st_size > 0
     assert len((tmp_path / "results.jsonl").read_text().splitlines()) >= 2
+
+
+def test_the_standing_demo_asks_the_rider_and_matches_who_answered(tmp_path):
+    """Everyone stands; the vehicle sends the recorded request, the rider's replayed phone holds the answer, and the
+    person who moved on the beats is matched: the rider, never anyone else (simulated)."""
+    done = subprocess.run([sys.executable, str(DEMO), "--standing", "--people", "4", "--seconds", "16", "--seed", "7",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "-> asked the phone to raise it on the beats" in done.stdout
+    assert "moved on the beats" in done.stdout and " WRONG " not in done.stdout
+    assert "match decisions naming the rider: 1 of 1" in done.stdout

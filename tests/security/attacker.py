@@ -1,6 +1,6 @@
 """An outsider on the Zenoh network of a ride (docs/protocol.md, "What an outsider can and cannot do").
 
-It opens its own Zenoh session (``phone_sdk.zenoh_config.session_config``, connected to the vehicle's
+It opens its own Zenoh session (``shared_proto.zenoh_config.session_config``, connected to the vehicle's
 endpoint), runs ONE named attack and prints a JSON line for everything it did, so the tests and the
 benchmark can hold the vehicle's counters against it::
 
@@ -21,6 +21,8 @@ Attacks (``--help`` of each lists its options):
 - ``replay``: puts what ``capture`` recorded back on its keys (and serves and announces captured grants).
 - ``oversized``: puts of given sizes on a key, with an egress limit raised so that they really leave.
 - ``squat``: junk "sealed grants" under each grant id the moment its phone's liveliness token shows.
+- ``show-forger``: show requests of its own making on a grant's show key: a well-formed request signed with
+  its own Ed25519 key and sealed under a random key, and a request whose every beat is valid sealed as garbage.
 
 Only the ride id is given: an outsider sees only the ride's tag, which it could take from the keys;
 ``minted`` is the one attack that needs the id itself (a grant seals it in), so it models the worst
@@ -45,8 +47,8 @@ from pathlib import Path
 
 import zenoh
 from phone_sdk.consent import DeviceKey, create_grant, parse_ticket, parse_vehicle_key
-from phone_sdk.zenoh_config import session_config
-from rendezvous.v1 import clock_pb2, common_pb2, consent_pb2, imu_pb2
+from shared_proto.zenoh_config import session_config
+from rendezvous.v1 import clock_pb2, common_pb2, consent_pb2, imu_pb2, match_pb2
 from shared_proto import contract
 from shared_proto.booking import BookingKey
 from shared_proto.keys import PREFIX, ride_tag
@@ -477,7 +479,28 @@ def _every(interval_s: float, action, for_s: float = 3600.0) -> None:
         time.sleep(interval_s)
 
 
+def attack_show_forger(session: zenoh.Session, args, ride: Ride, keep: list) -> None:
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+    from shared_proto.show import seal_show_request
+
+    key = ride.key("show", args.grant)
+    wait_matching(session, key)
+    now = time.time_ns()
+    puts = 0
+    for index in range(args.count):
+        request = match_pb2.ShowRequest(
+            ride_id=args.ride, vehicle_id=args.vehicle_id, grant_id=bytes.fromhex(args.grant), nonce=os.urandom(16),
+            gesture=match_pb2.Gesture(kind=match_pb2.GESTURE_KIND_RAISE, beat_offsets_ms=[0, 900, 2200]),
+            start_utc_ns=now + 1_000_000_000, deadline_utc_ns=now + 9_000_000_000, sequence=now // 1000 + 10**9 + index)
+        forged = seal_show_request(request, Ed25519PrivateKey.generate(), os.urandom(32))
+        session.put(key, forged, congestion_control=zenoh.CongestionControl.BLOCK)
+        session.put(key, os.urandom(80), congestion_control=zenoh.CongestionControl.BLOCK)
+        puts += 2
+    emit(event="attacked", attack="show-forger", puts=puts)
+
+
 ATTACKS = {
+    "show-forger": attack_show_forger,
     "minted": attack_minted,
     "flood": attack_flood,
     "silent": attack_silent,
@@ -541,6 +564,11 @@ def build_parser() -> argparse.ArgumentParser:
     squat = attacks.add_parser("squat", help="junk sealed grants under each grant id as soon as its token shows")
     squat.add_argument("--puts", type=int, default=3)
     squat.add_argument("--seed", type=int, default=2)
+
+    show_forger = attacks.add_parser("show-forger", help="forged show requests on a grant's show key")
+    show_forger.add_argument("--grant", required=True, help="the grant hex (public: it is in the keys)")
+    show_forger.add_argument("--vehicle-id", default="vehicle-sec-1", help="the vehicle id it claims")
+    show_forger.add_argument("--count", type=int, default=3, help="forged requests (each also sent as garbage)")
 
     oversized = attacks.add_parser("oversized", help="puts of given sizes (the egress limit raised)")
     oversized.add_argument("--grant", required=True)

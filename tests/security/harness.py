@@ -17,7 +17,6 @@ import base64
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -26,20 +25,20 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..waiting import free_port
+
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
 ATTACKER = HERE / "attacker.py"
 PHONE = HERE / "phone.py"
 VEHICLE = HERE / "vehicle.py"
-BATCH_SAMPLES = 20  # phone_sdk.batch.BATCH_SAMPLES
+BATCH_SAMPLES = 20  # shared_proto.batch.BATCH_SAMPLES
 VEHICLE_ID = "vehicle-sec-1"
 
 
 def free_endpoint() -> str:
     """A Zenoh endpoint on a loopback TCP port nobody listens on right now."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    return f"tcp/127.0.0.1:{free_port()}"
 
 
 def random_ride_id() -> str:
@@ -369,15 +368,6 @@ def check_honest_status(status: dict, grant: str, batches_sent: int, samples_sen
     low, high = stream_bounds(batches_sent)
     assert low <= samples <= high, (samples, low, high)
 
-
-def wait_until(predicate: Callable[[], bool], timeout_s: float, interval_s: float = 0.05) -> bool:
-    """Poll ``predicate`` until true or ``timeout_s`` passed; its last value."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(interval_s)
-    return bool(predicate())
 
 
 def read_capture(path: Path) -> list[dict]:

@@ -5,7 +5,8 @@ recording when told, revokes when told, and reports what the app saw of match re
 
 stdout, one JSON line each: ``grant`` (grant_id, at start), ``streamed`` (batches_sent and
 samples_sent so far, the latter counted from the sealed batches themselves), ``match`` (once per
-result the app's on_match got: sequence, decision), ``revoked``, ``stats`` (SenderStats and rejections),
+result the app's on_match got: sequence, decision), ``show`` (once per prompt the app's on_show_request got:
+nonce, sequence, beats_ms), ``revoked``, ``stats`` (SenderStats and rejections, show requests' among them),
 ``closed`` (final batches_sent and samples_sent; 0 samples after a revocation, which empties the
 history). stdin commands: ``stream``, ``revoke``, ``stats``,
 ``quit`` (or end of input).
@@ -21,9 +22,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from phone_sdk.consent import DeviceKey, open_sealed_batch
-from phone_sdk.grid import SAMPLE_PERIOD_NS
-from phone_sdk.recording import read_recording_csv
+from phone_sdk.consent import DeviceKey
+from shared_proto.sealing import open_sealed_batch
+from shared_proto.imu.grid import SAMPLE_PERIOD_NS
+from shared_proto.imu.recording import read_recording_csv
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
 
 _print_lock = threading.Lock()
@@ -76,7 +78,11 @@ def main() -> int:
     args = parser.parse_args()
 
     def on_match(result) -> None:
-        emit(event="match", sequence=result.sequence, decision=result.decision, grant_id=result.grant_id.hex())
+        emit(event="match", sequence=result.sequence, decision=result.decision.value, grant_id=result.grant_id.hex())
+
+    def on_show_request(prompt) -> None:
+        emit(event="show", nonce=prompt.nonce.hex(), sequence=prompt.sequence, beats_ms=list(prompt.beat_offsets_ms),
+             text=prompt.text)
 
     options = PhoneSenderOptions(
         ride_id=args.ride,
@@ -85,6 +91,7 @@ def main() -> int:
         ticket=args.ticket,
         connect_endpoints=(args.connect,),
         on_match=on_match,
+        on_show_request=on_show_request,
     )
     with PhoneSender(options) as sender:
         emit(event="grant", grant_id=sender.grant.grant_id.hex())
@@ -99,6 +106,7 @@ def main() -> int:
             elif command == "stats":
                 stats = sender.stats
                 emit(event="stats", batches_sent=stats.batches_sent, matches_delivered=stats.matches_delivered,
+                     prompts_shown=stats.prompts_shown,
                      clock_replies=stats.clock_replies, rejections=dict(sender.rejections))
             elif command == "quit":
                 break

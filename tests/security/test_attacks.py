@@ -17,12 +17,13 @@ import time
 
 import numpy as np
 import pytest
-from phone_sdk.recording import read_recording_csv
-from phone_sdk.samples import STANDARD_GRAVITY_MPS2
+from shared_proto.imu.recording import read_recording_csv
+from shared_proto.imu.samples import STANDARD_GRAVITY_MPS2
 from rendezvous.v1 import imu_pb2
 from shared_proto.contract import PADDED_BATCH_BYTES, TAG_BYTES
 from shared_proto.keys import PREFIX, ride_tag, vehicle_tag
 
+from ..waiting import wait_until
 from .harness import (
     Vehicle,
     check_honest_status,
@@ -30,7 +31,6 @@ from .harness import (
     random_ride_id,
     read_capture,
     wait_honest_stream,
-    wait_until,
 )
 
 pytestmark = pytest.mark.slow
@@ -322,6 +322,53 @@ def test_replayed_results_reach_the_app_once(world, procs):
     assert set(final["rejections"]) == {"match_stale"}, final["rejections"]
 
 
+# -- 6b. show requests ---------------------------------------------------------------------------
+
+
+def test_show_requests_prompt_once_and_forged_replayed_and_too_frequent_ones_are_counted(world, procs):
+    """The vehicle asks the phone twice in a row: the app's on_show_request gets the first request once (its nonce and
+    rhythm), the second is refused as ``too_frequent``; an attacker replays both twice (``replayed``) and puts
+    requests of its own making (``forged``): none of them reaches the app."""
+    capture_path = world.root / "capture.jsonl"
+    vehicle = procs.vehicle(script=True)
+    procs.attacker("capture", f"--out={capture_path}", "--query-kinds=")
+    phone = procs.phone(world.rider("honest"))
+    grant = _grant_of(phone)
+    vehicle.wait_status(lambda s: grant in s["held"], timeout_s=20, since=0)
+    mark = vehicle.mark()
+    vehicle.send("show")
+    first = vehicle.wait_event("shows", since=mark)["shows"][grant]
+    shown = phone.wait_event("show", nonce=first["nonce"], timeout_s=20)
+    assert shown["beats_ms"] == first["beats_ms"] and shown["text"] == "Raise your phone and move it to the beat"
+    mark = vehicle.mark()
+    vehicle.send("show")
+    second = vehicle.wait_event("shows", since=mark)["shows"][grant]
+    assert second["sequence"] > first["sequence"] and second["nonce"] != first["nonce"]
+
+    def stats() -> dict:
+        mark = phone.mark()
+        phone.send("stats")
+        return phone.wait_event("stats", since=mark)
+
+    assert wait_until(lambda: stats()["rejections"].get("show_too_frequent", 0) == 1, 20), stats()
+
+    def captured() -> list[dict]:
+        return [r for r in read_capture(capture_path) if r["kind"] == "put" and r["key"].endswith(f"/show/{grant}")]
+
+    assert wait_until(lambda: len(captured()) == 2, 20), len(captured())
+    replay = procs.attacker("replay", f"--source={capture_path}", "--kinds=show", "--times=2")
+    assert replay.wait_event("attacked")["puts"] == 4
+    forger = procs.attacker("show-forger", f"--grant={grant}", "--count=3")
+    assert forger.wait_event("attacked")["puts"] == 6
+    assert wait_until(lambda: stats()["rejections"].get("show_replayed", 0) == 4
+                      and stats()["rejections"].get("show_forged", 0) == 6, 20), stats()["rejections"]
+    final = stats()
+    assert [event["nonce"] for event in phone.of("show")] == [first["nonce"]]
+    assert final["prompts_shown"] == 1
+    assert {name: n for name, n in final["rejections"].items() if name.startswith("show_")} == {
+        "show_too_frequent": 1, "show_replayed": 4, "show_forged": 6}
+
+
 # -- 7. metadata --------------------------------------------------------------------------------
 
 
@@ -363,7 +410,7 @@ def test_an_eavesdropper_learns_no_ids_keys_fields_or_samples(world, procs):
     needles += [rider_public, vehicle_public.encryption_key_x25519, vehicle_public.signing_key_ed25519,
                 base64.b64encode(rider_public)[:40], base64.urlsafe_b64encode(vehicle_public.signing_key_ed25519)[:40]]
     needles += _float_needles(world.csv)
-    key_pattern = re.compile(rf"^{re.escape(PREFIX)}/{ride_tag(world.ride)}/(grant|imu|match|clock|alive)/(v?[0-9a-f]{{32}}|\*)(\?.*)?$")
+    key_pattern = re.compile(rf"^{re.escape(PREFIX)}/{ride_tag(world.ride)}/(grant|imu|match|show|clock|alive)/(v?[0-9a-f]{{32}}|\*)(\?.*)?$")
     for record in records:
         assert key_pattern.match(record["key"]) or not record["key"].startswith("rendezvous/"), record["key"]
         blob = record["key"].encode() + b"\0" + (record["payload"] or b"")
@@ -425,7 +472,8 @@ def test_oversized_puts_are_dropped_in_bounded_memory(world, procs, record_prope
     "transport/link/rx/max_message_size. An outsider reconnecting grows the vehicle without bound."))
 def test_reconnecting_peers_with_fragmented_puts_grow_vehicle_memory(world, procs, record_property):
     """The brief's 50 MB + 200 KB puts from ONE connection, three connections in turn: RSS must stay
-    within a few MB (it grows by about 16-20 MB per connection: a Zenoh bug, reported)."""
+    within a few MB (it grows by about 16-20 MB per connection: a Zenoh 1.10.2 bug, reproduced with plain
+    Zenoh outside the SDKs, BENCHMARKS.md "Under attack"; not yet filed upstream, as github.com is unreachable here)."""
     vehicle = procs.vehicle()
     phone = procs.replay(world.rider("honest"), speed=1.0, linger_s=1.0)
     grant = _grant_of(phone)

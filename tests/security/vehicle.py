@@ -7,7 +7,8 @@ Every ``--interval`` seconds it prints the CLI's status line (``grants``, ``held
 ``rejected``) with, per grant held, ``accepted_batches`` and ``clock_exchanges`` added, and
 ``clock_replies_accepted``: the clock replies the core took, counted at
 ``ReceiverCore.handle_clock_reply``. stdin commands: ``result`` (publish one MatchResult for every grant
-held; prints ``results`` with their sequences), ``quit`` (or end of input).
+held; prints ``results`` with their sequences), ``show`` (send one ShowRequest with a random rhythm to every
+grant held; prints ``shows`` with each grant's nonce and sequence), ``quit`` (or end of input).
 """
 
 from __future__ import annotations
@@ -19,8 +20,11 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 from rendezvous.v1 import match_pb2
 
+from vehicle_sdk.gesture import random_rhythm, rhythm_ms
 from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
 from vehicle_sdk.vehicle_keys import VehicleKeys
 
@@ -71,6 +75,7 @@ def main() -> int:
         tombstones_file=args.tombstones,
     )
     stop = threading.Event()
+    rng = np.random.default_rng()
     with VehicleReceiver(options) as receiver:
         accepted = [0]
         original = receiver.core.handle_clock_reply
@@ -98,6 +103,13 @@ def main() -> int:
                                                    window_end_utc_ns=now)
                     sequences[grant_id.hex()] = sent.sequence
                 emit(event="results", sequences=sequences)
+            elif command == "show":
+                shows = {}
+                for grant_id in receiver.grants(args.ride):
+                    rhythm = rhythm_ms(random_rhythm(rng))
+                    sent = receiver.send_show_request(args.ride, grant_id, rhythm, match_pb2.GESTURE_KIND_RAISE)
+                    shows[grant_id.hex()] = {"nonce": sent.nonce.hex(), "sequence": sent.sequence, "beats_ms": rhythm}
+                emit(event="shows", shows=shows)
             elif command == "quit":
                 break
         stop.set()
