@@ -12,7 +12,8 @@ Each ``--world NAME=FOLDER`` is a simulated data set of one world (``python -m t
    each ``python -m training train`` with ``--budget-minutes`` and the train arguments given (a run folder that
    already has ``best.pt`` is reused). A union of worlds is a folder of links with its own ``splits.json``.
 3. Scores on each world's test split: random guess, baselines 1–4, baseline 7 (the physics cue), and ours —
-   ``in-world`` (the ``all`` model) and ``leave-one-world-out`` (the model that never saw that world).
+   ``in-world`` (the ``all`` model) and ``leave-one-world-out`` (the model that never saw that world) — each alone
+   and fused with the physics cue (``training.fusion``).
 Everything is SIMULATED.
 """
 
@@ -27,11 +28,12 @@ from pathlib import Path
 
 import numpy as np
 from training.baselines.handcrafted import METHODS
-from training.baselines.physics import physics_cue
+from training.baselines.physics import PHYSICS_LABEL, physics_cue
 from training.commands import DataPaths, load_splits
 from training.dataset import SPLITS, scene_split
 from training.evaluation import random_guess, score
-from training.train import Checkpoint, evaluate_torch
+from training.fusion import FUSED_LABEL, fuse
+from training.train import Checkpoint, torch_distances
 from training.windows import WindowSet
 from vehicle_sdk.evaluation import AccuracyTable, format_table
 
@@ -94,11 +96,14 @@ def _rows(windows: WindowSet, checkpoints: dict[str, Path], baselines: bool) -> 
     if baselines:
         rows["random guess"] = random_guess(windows)
         rows.update({name: score(windows, method(windows)) for name, method in METHODS.items()})
-    rows["7) physics cue (no training)"] = score(windows, physics_cue(windows))
+    physics = physics_cue(windows)
+    rows[PHYSICS_LABEL] = score(windows, physics)
     for label, path in checkpoints.items():
         checkpoint = Checkpoint.load(path)
-        rows[f"ours, {label}"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, windows,
-                                                checkpoint.normalisation, checkpoint.distance_rule)
+        ours = torch_distances(checkpoint.imu_encoder, checkpoint.visual_encoder, windows, checkpoint.normalisation,
+                               checkpoint.distance_rule)
+        rows[f"ours, {label}"] = score(windows, ours)
+        rows[f"{FUSED_LABEL}, {label}"] = score(windows, fuse(ours, physics))
     return rows
 
 

@@ -8,7 +8,7 @@ import pytest
 from vehicle_sdk.encoders import Encoders
 from vehicle_sdk.ensemble import ENSEMBLE_FORMAT, EncoderEnsemble, combine_distances, load_models, read_models_card
 
-from training.ensemble import build_ensemble, member_distances
+from training.ensemble import build_ensemble, exported_distances, member_distances
 from training.evaluation import score
 from training.export import export
 
@@ -46,6 +46,15 @@ def test_the_card_records_the_combination_and_each_member(members, tmp_path):
     combined = [combine_distances([d, d]) for d in alone]
     assert card["accuracy"]["int8"] == score(windows, combined).to_json()
     assert abs(card["accuracy"]["int8"]["pooled"] - card["accuracy"]["fp32"]["pooled"]) <= 0.01
+
+
+def test_a_models_folder_scores_as_the_vehicle_forms_its_distances(members, tmp_path):
+    folders, windows = members
+    build_ensemble(folders, tmp_path / "models", windows, "the unit-test windows")
+    alone = member_distances(folders[0], json.loads((folders[0] / "model_card.json").read_text()), windows, "fp32")
+    for one, joined, single in zip(alone, exported_distances(tmp_path / "models", windows, "fp32"),
+                                   exported_distances(folders[0], windows, "fp32")):
+        assert joined == pytest.approx(one) and single == pytest.approx(one)
 
 
 def test_the_vehicle_loads_what_was_built(members, tmp_path):

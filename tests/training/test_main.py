@@ -38,6 +38,7 @@ def test_windows_train_evaluate_export(tmp_path, write_recording, capsys):
                  "--ablations", "window", "lowpass", "--ablation-epochs", "1", "--report", str(report)]) == 0
     text = report.read_text()
     assert "| ours (torch fp32) |" in text and "| 6) 2D optical flow" in text and "simulated" in text
+    assert "| 7) physics cue (no training) |" in text and "| ours + 7) physics cue, fused |" in text
     assert "| 5) 3D orientation (small CNN from scratch" in text
     assert "| T = 100 frames |" in text and "| T = 200 frames |" in text and "| no low-pass" in text
     assert json.loads(report.with_suffix(".json").read_text())["simulated"] is True

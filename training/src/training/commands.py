@@ -18,13 +18,16 @@ from vehicle_sdk.evaluation import AccuracyTable, format_table
 from training.augment import AugmentConfig
 from training.baselines import orientation_cnn
 from training.baselines.flow_regression import train_flow_regression
+from training.baselines.handcrafted import METHODS as HANDCRAFTED_METHODS
+from training.baselines.physics import PHYSICS_LABEL, physics_cue
 from training.config import EncoderConfig, TrainConfig, WindowConfig
 from training.dataset import SPLITS, compute_features, feature_cache_path, load_split, scene_split
 from training.ensemble import build_ensemble
 from training.evaluation import random_guess, score
 from training.export import export, git_commit
+from training.fusion import FUSED_LABEL, fuse
 from training.segments import SegmentCounts
-from training.train import Checkpoint, evaluate_torch, train
+from training.train import Checkpoint, evaluate_torch, torch_distances, train
 from training.windows import WindowSet
 
 # Above it the 100 Hz pipeline's low-pass passes practically everything (Nyquist is 50 Hz).
@@ -149,8 +152,10 @@ def run_evaluate(
         if baselines:
             rows.update(_handcrafted_rows(windows))
             rows.update({name: score(windows, method.distances(windows)) for name, method in trained.items()})  # type: ignore[attr-defined]
-        rows["ours (torch fp32)"] = evaluate_torch(checkpoint.imu_encoder, checkpoint.visual_encoder, windows,
-                                                   checkpoint.normalisation, checkpoint.distance_rule)
+        ours = torch_distances(checkpoint.imu_encoder, checkpoint.visual_encoder, windows, checkpoint.normalisation,
+                               checkpoint.distance_rule)
+        rows["ours (torch fp32)"] = score(windows, ours)
+        rows[FUSED_LABEL] = score(windows, fuse(ours, physics_cue(windows)))
         return rows
 
     rows = table(test_windows)
@@ -196,14 +201,8 @@ def _orientation_baseline(
 
 
 def _handcrafted_rows(test_windows: WindowSet) -> dict[str, AccuracyTable]:
-    """Baselines 1-4 from :mod:`training.baselines.handcrafted` when that module provides them."""
-    try:
-        from training.baselines import handcrafted
-    except ImportError:
-        return {}
-    from training.baselines.physics import physics_cue
-
-    methods = {**getattr(handcrafted, "METHODS", {}), "7) physics cue (no training)": physics_cue}
+    """Baselines 1-4 (:mod:`training.baselines.handcrafted`) and 7 (the physics cue), none trained."""
+    methods = {**HANDCRAFTED_METHODS, PHYSICS_LABEL: physics_cue}
     return {name: score(test_windows, method(test_windows)) for name, method in methods.items()}
 
 

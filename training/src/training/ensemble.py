@@ -19,7 +19,13 @@ from typing import Sequence
 import numpy as np
 
 from vehicle_sdk.encoders import CARD_NAME, PRECISIONS, OnnxEncoders, read_card
-from vehicle_sdk.ensemble import ENSEMBLE_FORMAT, MEAN_OF_MEMBERS, combine_distances, validate_ensemble_card
+from vehicle_sdk.ensemble import (
+    ENSEMBLE_FORMAT,
+    MEAN_OF_MEMBERS,
+    combine_distances,
+    read_models_card,
+    validate_ensemble_card,
+)
 
 from training.embedding import candidate_distances, embed_windows
 from training.evaluation import score
@@ -34,6 +40,16 @@ def member_distances(folder: Path, card: dict, windows: WindowSet, precision: st
     encoders = OnnxEncoders(folder / files["imu_encoder"][precision], folder / files["visual_encoder"][precision])
     embeddings = embed_windows(encoders, windows, Normalisation.from_json(card["normalisation"]))
     return candidate_distances(windows, embeddings, card["matching"]["distance"])
+
+
+def exported_distances(folder: Path, windows: WindowSet, precision: str) -> list[np.ndarray]:
+    """A models folder's distances per sample of ``windows`` ([N] each), as the vehicle forms them: one exported
+    set under its card, or an ensemble's members combined by :func:`vehicle_sdk.ensemble.combine_distances`."""
+    card = read_models_card(folder)
+    if card.get("format") != ENSEMBLE_FORMAT:
+        return member_distances(folder, card, windows, precision)
+    per_member = [member_distances(folder / name, read_card(folder / name), windows, precision) for name in card["members"]]
+    return [combine_distances([d[q] for d in per_member]) for q in range(windows.sample_count)]
 
 
 def copy_member(source: Path, destination: Path) -> Path:

@@ -122,8 +122,16 @@ def evaluate_torch(
     distance_rule: str = ALL_STEPS_DISTANCE,
 ) -> AccuracyTable:
     """Accuracy table of the torch encoders on a window set, distances under ``distance_rule``."""
+    return score(windows, torch_distances(imu_encoder, visual_encoder, windows, normalisation, distance_rule))
+
+
+def torch_distances(
+    imu_encoder: ImuEncoder, visual_encoder: VisualEncoder, windows: WindowSet, normalisation: Normalisation,
+    distance_rule: str = ALL_STEPS_DISTANCE,
+) -> list[np.ndarray]:
+    """Distances [N_q] per sample of ``windows`` from the torch encoders, under ``distance_rule``."""
     embeddings = embed_windows(TorchEncoders(imu_encoder, visual_encoder), windows, normalisation)
-    return score(windows, candidate_distances(windows, embeddings, distance_rule))
+    return candidate_distances(windows, embeddings, distance_rule)
 
 
 def _hard_negative_picker(
@@ -131,8 +139,7 @@ def _hard_negative_picker(
     distance_rule: str,
 ) -> Callable[[np.ndarray], np.ndarray]:
     """Nearest non-target candidate per sample, from embeddings frozen at the start of the epoch."""
-    embeddings = embed_windows(TorchEncoders(imu_encoder, visual_encoder), windows, normalisation)
-    distances = candidate_distances(windows, embeddings, distance_rule)
+    distances = torch_distances(imu_encoder, visual_encoder, windows, normalisation, distance_rule)
     nearest = np.full(windows.sample_count, -1, dtype=np.int64)
     for q, d in enumerate(distances):
         candidates = windows.candidate_tracks(q)

@@ -16,6 +16,9 @@ import numpy as np
 from training.baselines.handcrafted import candidate_mean_flows_px, per_frame
 from training.windows import WindowSet
 
+PHYSICS_LABEL = "7) physics cue (no training)"
+"""The row name of this baseline in every accuracy table."""
+
 FPS = 30.0
 BAND_HZ = (0.7, 4.0)
 

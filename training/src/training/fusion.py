@@ -1,0 +1,47 @@
+"""Our learned distances fused with the physics cue (baseline 7), over a set of samples.
+
+The two rank a sample's candidates on scales that have nothing in common (an embedding distance, 1 − |r|), and a
+new world shifts and stretches the learned one. So each method's distances are centred within every sample (only
+how the candidates of one window compare counts, never a distance's absolute value) and divided by that method's
+spread over the whole set (the root mean square of the centred distances, pooled over every candidate): a window
+where a method barely tells its candidates apart keeps little say, one where it separates them clearly keeps much,
+and no labels are used. The weight is fixed here, not fitted: one chosen on a world's test split would be tuned to it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PHYSICS_WEIGHT = 1.0
+"""Weight of the physics cue's scaled distance against ours (1: equal say)."""
+
+FUSED_LABEL = "ours + 7) physics cue, fused"
+"""The row name of the fusion in every accuracy table."""
+
+
+def centred(distances: list[np.ndarray]) -> list[np.ndarray]:
+    """Each sample's distances [N_q] minus their own mean (float64)."""
+    return [np.asarray(d, dtype=np.float64) - (float(np.mean(d)) if len(d) else 0.0) for d in distances]
+
+
+def pooled_spread(rows: list[np.ndarray]) -> float:
+    """Root mean square over every value of the centred ``rows``; 1.0 when there is no spread at all."""
+    values = np.concatenate([row for row in rows if len(row) > 1]) if any(len(row) > 1 for row in rows) else np.zeros(0)
+    spread = float(np.sqrt(np.mean(values**2))) if values.size else 0.0
+    return spread if spread > 0.0 else 1.0
+
+
+def fuse(learned: list[np.ndarray], physics: list[np.ndarray], physics_weight: float = PHYSICS_WEIGHT) -> list[np.ndarray]:
+    """Per sample, our centred distances [N_q] over their pooled spread plus ``physics_weight`` × the same of the cue.
+
+    Raises:
+        ValueError: when the two lists differ in length or a sample's rows in candidate count.
+    """
+    if len(learned) != len(physics):
+        raise ValueError(f"{len(learned)} learned rows against {len(physics)} physics rows")
+    for q, (ours, cue) in enumerate(zip(learned, physics)):
+        if len(ours) != len(cue):
+            raise ValueError(f"sample {q}: {len(ours)} learned distances against {len(cue)} physics distances")
+    ours_rows, cue_rows = centred(learned), centred(physics)
+    ours_spread, cue_spread = pooled_spread(ours_rows), pooled_spread(cue_rows)
+    return [ours / ours_spread + physics_weight * cue / cue_spread for ours, cue in zip(ours_rows, cue_rows)]
