@@ -13,7 +13,8 @@ Each ``--world NAME=FOLDER`` is a simulated data set of one world (``python -m t
    already has ``best.pt`` is reused). A union of worlds is a folder of links with its own ``splits.json``.
 3. Scores on each world's test split: random guess, baselines 1–4, baseline 7 (the physics cue), and ours —
    ``in-world`` (the ``all`` model) and ``leave-one-world-out`` (the model that never saw that world) — each alone
-   and fused with the physics cue (``training.fusion``).
+   and fused with the physics cue (``training.fusion``): at the fixed weight, and at the weight fitted on the
+   validation splits of the worlds that model was trained on.
 Everything is SIMULATED.
 """
 
@@ -32,7 +33,7 @@ from training.baselines.physics import PHYSICS_LABEL, physics_cue
 from training.commands import DataPaths, load_splits
 from training.dataset import SPLITS, scene_split
 from training.evaluation import random_guess, score
-from training.fusion import FUSED_LABEL, fuse
+from training.fusion import FUSED_LABEL, fit_weight, fuse
 from training.train import Checkpoint, torch_distances
 from training.windows import WindowSet
 from vehicle_sdk.evaluation import AccuracyTable, format_table
@@ -77,21 +78,37 @@ def camera_moving(windows: WindowSet, root: Path) -> np.ndarray:
     return np.array([windows.window_start_frame[w] < moving_frames[windows.window_scene[w]] for w in window], bool)
 
 
-def world_rows(paths: DataPaths, checkpoints: dict[str, Path]) -> tuple[dict[str, AccuracyTable], dict[str, object]]:
-    """Rows for one world's test split: baselines, and ours under each named checkpoint; with a moving camera in
-    some windows, ours and the physics cue again on the moving and the still windows apart."""
+def fitted_weight(checkpoint_path: Path, folders: list[Path], cache: Path) -> float:
+    """The fusion weight fitted on the validation splits of ``folders`` (the worlds the checkpoint trained on)."""
+    checkpoint = Checkpoint.load(checkpoint_path)
+    parts = []
+    for folder in folders:
+        windows, _ = load_splits(DataPaths(folder, None, cache), checkpoint.window, progress=False, which=("val",))["val"]
+        ours = torch_distances(checkpoint.imu_encoder, checkpoint.visual_encoder, windows, checkpoint.normalisation,
+                               checkpoint.distance_rule)
+        parts.append((windows, ours, physics_cue(windows)))
+    return fit_weight(parts)
+
+
+def world_rows(paths: DataPaths, checkpoints: dict[str, Path], weights: dict[str, float]
+               ) -> tuple[dict[str, AccuracyTable], dict[str, object]]:
+    """Rows for one world's test split: baselines, and ours under each named checkpoint (alone, fused with the cue at
+    the fixed weight and at the weight ``weights`` fitted for it); with a moving camera in some windows, ours and the
+    physics cue again on the moving and the still windows apart."""
     first = Checkpoint.load(next(iter(checkpoints.values())))
     windows, counts = load_splits(paths, first.window, progress=False, which=("test",))["test"]
-    rows = _rows(windows, checkpoints, baselines=True)
+    rows = _rows(windows, checkpoints, weights, baselines=True)
     moving = camera_moving(windows, paths.recordings)
     if moving.any() and (~moving).any():
         for label, keep in (("camera moving", moving), ("camera still", ~moving)):
             subset = windows.subset_samples(keep)
-            rows.update({f"{name} [{label}]": table for name, table in _rows(subset, checkpoints, baselines=False).items()})
+            rows.update({f"{name} [{label}]": table
+                         for name, table in _rows(subset, checkpoints, weights, baselines=False).items()})
     return rows, counts.to_json()
 
 
-def _rows(windows: WindowSet, checkpoints: dict[str, Path], baselines: bool) -> dict[str, AccuracyTable]:
+def _rows(windows: WindowSet, checkpoints: dict[str, Path], weights: dict[str, float], baselines: bool
+          ) -> dict[str, AccuracyTable]:
     rows: dict[str, AccuracyTable] = {}
     if baselines:
         rows["random guess"] = random_guess(windows)
@@ -104,6 +121,8 @@ def _rows(windows: WindowSet, checkpoints: dict[str, Path], baselines: bool) -> 
                                checkpoint.distance_rule)
         rows[f"ours, {label}"] = score(windows, ours)
         rows[f"{FUSED_LABEL}, {label}"] = score(windows, fuse(ours, physics))
+        rows[f"{FUSED_LABEL} at weight {weights[label]:g} (fitted on its training worlds' validation), {label}"] = \
+            score(windows, fuse(ours, physics, weights[label]))
     return rows
 
 
@@ -127,18 +146,25 @@ def main() -> int:
               "--camera-motion", args.camera_motion, "--workers", str(args.workers), "--quiet"])
     extra = args.train_args.split()
     runs = {"all": _train(union_root(args.runs / "union-all", worlds), args.runs / "all", args.budget_minutes, extra, args.threads)}
+    trained_on = {"all": list(worlds.values())}
     if len(worlds) > 1:
         for held_out in worlds:
             others = {n: f for n, f in worlds.items() if n != held_out}
             root = union_root(args.runs / f"union-without-{held_out}", others)
             runs[f"without-{held_out}"] = _train(root, args.runs / f"without-{held_out}", args.budget_minutes, extra, args.threads)
+            trained_on[f"without-{held_out}"] = list(others.values())
+    fitted = {run: fitted_weight(path, trained_on[run], args.runs / "windows") for run, path in runs.items()}
     text = "# Cross-world accuracy (SIMULATED)\n\n"
-    results: dict[str, object] = {"simulated": True, "train_args": extra, "budget_minutes": args.budget_minutes}
+    text += f"Fusion weights fitted on the validation splits of each model's training worlds: {json.dumps(fitted)}\n\n"
+    results: dict[str, object] = {"simulated": True, "train_args": extra, "budget_minutes": args.budget_minutes,
+                                  "fitted_fusion_weights": fitted}
     for name, folder in worlds.items():
         checkpoints = {"in-world (trained on all worlds)": runs["all"]}
+        weights = {"in-world (trained on all worlds)": fitted["all"]}
         if f"without-{name}" in runs:
             checkpoints["leave-one-world-out (never saw this world)"] = runs[f"without-{name}"]
-        rows, counts = world_rows(DataPaths(folder, None, args.runs / "windows"), checkpoints)
+            weights["leave-one-world-out (never saw this world)"] = fitted[f"without-{name}"]
+        rows, counts = world_rows(DataPaths(folder, None, args.runs / "windows"), checkpoints, weights)
         text += f"## Test split of world `{name}` ({folder})\n\n" + format_table(rows)
         text += f"\nExcluded and counted: {json.dumps(counts)}\n\n"
         results[name] = {"table": {row: table.to_json() for row, table in rows.items()}, "counts": counts}

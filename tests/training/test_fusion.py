@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from training.fusion import centred, fuse, pooled_spread
+from training.fusion import centred, fit_weight, fuse, pooled_spread
 
 
 def test_rows_are_centred_within_their_sample_and_scaled_over_the_set():
@@ -35,3 +35,14 @@ def test_mismatched_rows_are_refused():
         fuse([np.zeros(2)], [])
     with pytest.raises(ValueError, match="sample 0"):
         fuse([np.zeros(2)], [np.zeros(3)])
+
+
+def test_the_weight_is_fitted_on_labelled_windows(synthetic_windows):
+    windows = synthetic_windows(20, seed=3)
+    is_target = [windows.candidate_tracks(q) == windows.sample_target_track[q] for q in range(windows.sample_count)]
+    # Ours always puts the carrier farthest, the cue always nearest: only a weight above 1 lets the cue decide.
+    ours = [np.where(hit, 1.0, 0.0) for hit in is_target]
+    cue = [np.where(hit, 0.0, 1.0) for hit in is_target]
+    assert fit_weight([(windows, ours, cue)], grid=(0.0, 0.5, 4.0)) == 4.0
+    # Both right: every weight ties and the smallest wins.
+    assert fit_weight([(windows, cue, cue)], grid=(0.0, 0.5, 4.0)) == 0.0

@@ -5,15 +5,25 @@ new world shifts and stretches the learned one. So each method's distances are c
 how the candidates of one window compare counts, never a distance's absolute value) and divided by that method's
 spread over the whole set (the root mean square of the centred distances, pooled over every candidate): a window
 where a method barely tells its candidates apart keeps little say, one where it separates them clearly keeps much,
-and no labels are used. The weight is fixed here, not fitted: one chosen on a world's test split would be tuned to it.
+and no labels are used. The default weight is fixed, not fitted; :func:`fit_weight` picks one on labelled
+validation windows of the worlds a model was trained on — never on the world it is then tested on.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from vehicle_sdk.evaluation import AccuracyTable
+
+from training.evaluation import score
+from training.windows import WindowSet
 
 PHYSICS_WEIGHT = 1.0
 """Weight of the physics cue's scaled distance against ours (1: equal say)."""
+
+WEIGHT_GRID = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0)
+"""The weights :func:`fit_weight` tries (0: ours alone)."""
 
 FUSED_LABEL = "ours + 7) physics cue, fused"
 """The row name of the fusion in every accuracy table."""
@@ -45,3 +55,27 @@ def fuse(learned: list[np.ndarray], physics: list[np.ndarray], physics_weight: f
     ours_rows, cue_rows = centred(learned), centred(physics)
     ours_spread, cue_spread = pooled_spread(ours_rows), pooled_spread(cue_rows)
     return [ours / ours_spread + physics_weight * cue / cue_spread for ours, cue in zip(ours_rows, cue_rows)]
+
+
+def fit_weight(
+    parts: Sequence[tuple[WindowSet, list[np.ndarray], list[np.ndarray]]], grid: Sequence[float] = WEIGHT_GRID,
+) -> float:
+    """The weight of ``grid`` whose fusion scores the best mean accuracy N = 2..5 over ``parts``.
+
+    Each part is (windows, our distances, the cue's distances) of one labelled set, fused on its own (its own
+    pooled spreads); the parts' tables are summed. Ties go to the smaller weight.
+
+    Raises:
+        ValueError: when no part has a sample with two or more candidates.
+    """
+    best_weight, best_mean = None, -1.0
+    for weight in grid:
+        table = AccuracyTable()
+        for windows, ours, cue in parts:
+            table.add(score(windows, fuse(ours, cue, weight)))
+        mean = table.mean_2_to_5()
+        if mean is None:
+            raise ValueError("no sample with two or more candidates to fit the weight on")
+        if mean > best_mean:
+            best_weight, best_mean = weight, mean
+    return float(best_weight)
