@@ -60,6 +60,30 @@ def union_root(out: Path, worlds: dict[str, Path]) -> Path:
     return out
 
 
+def front_end(folder: Path, camera_motion: str, workers: int) -> None:
+    """Feature caches for every scene of ``folder`` that lacks one, through our own ByteTrack."""
+    _run([sys.executable, "-m", "training", "features", "--recordings", str(folder), "--tracker", "bytetrack",
+          "--camera-motion", camera_motion, "--workers", str(workers), "--quiet"])
+
+
+def world_section(name: str, folder: Path, rows: dict[str, AccuracyTable], counts: dict[str, object]
+                  ) -> tuple[str, dict[str, object]]:
+    """One world's markdown section and its JSON entry."""
+    text = f"## Test split of world `{name}` ({folder})\n\n" + format_table(rows)
+    text += f"\nExcluded and counted: {json.dumps(counts)}\n\n"
+    return text, {"table": {row: table.to_json() for row, table in rows.items()}, "counts": counts}
+
+
+def finish_report(text: str, results: dict[str, object], started: float, report: Path | None) -> None:
+    """Print the report with its wall time; write it (and its JSON beside) when ``report`` is given."""
+    text += f"Wall time {time.perf_counter() - started:.0f} s.\n"
+    print(text)
+    if report is not None:
+        report.parent.mkdir(parents=True, exist_ok=True)
+        report.write_text(text)
+        report.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+
+
 def _train(root: Path, run: Path, budget_minutes: float, extra: list[str], threads: int) -> Path:
     checkpoint = run / "best.pt"
     if not checkpoint.is_file():
@@ -142,8 +166,7 @@ def main() -> int:
     worlds = {name: Path(folder) for name, folder in (item.split("=", 1) for item in args.world)}
     started = time.perf_counter()
     for folder in worlds.values():
-        _run([sys.executable, "-m", "training", "features", "--recordings", str(folder), "--tracker", "bytetrack",
-              "--camera-motion", args.camera_motion, "--workers", str(args.workers), "--quiet"])
+        front_end(folder, args.camera_motion, args.workers)
     extra = args.train_args.split()
     runs = {"all": _train(union_root(args.runs / "union-all", worlds), args.runs / "all", args.budget_minutes, extra, args.threads)}
     trained_on = {"all": list(worlds.values())}
@@ -164,16 +187,10 @@ def main() -> int:
         if f"without-{name}" in runs:
             checkpoints["leave-one-world-out (never saw this world)"] = runs[f"without-{name}"]
             weights["leave-one-world-out (never saw this world)"] = fitted[f"without-{name}"]
-        rows, counts = world_rows(DataPaths(folder, None, args.runs / "windows"), checkpoints, weights)
-        text += f"## Test split of world `{name}` ({folder})\n\n" + format_table(rows)
-        text += f"\nExcluded and counted: {json.dumps(counts)}\n\n"
-        results[name] = {"table": {row: table.to_json() for row, table in rows.items()}, "counts": counts}
-    text += f"Wall time {time.perf_counter() - started:.0f} s.\n"
-    print(text)
-    if args.report is not None:
-        args.report.parent.mkdir(parents=True, exist_ok=True)
-        args.report.write_text(text)
-        args.report.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+        section, results[name] = world_section(name, folder, *world_rows(DataPaths(folder, None, args.runs / "windows"),
+                                                                         checkpoints, weights))
+        text += section
+    finish_report(text, results, started, args.report)
     return 0
 
 

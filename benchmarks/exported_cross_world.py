@@ -15,8 +15,6 @@ leave-one-world-out one. Everything is SIMULATED.
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -30,7 +28,9 @@ from training.evaluation import random_guess, score
 from training.fusion import FUSED_LABEL, fuse
 from vehicle_sdk.encoders import PRECISIONS, read_card
 from vehicle_sdk.ensemble import ENSEMBLE_FORMAT, read_models_card
-from vehicle_sdk.evaluation import AccuracyTable, format_table
+from vehicle_sdk.evaluation import AccuracyTable
+
+from cross_world import finish_report, front_end, world_section  # benchmarks/, beside this file
 
 
 def window_config(models: Path) -> WindowConfig:
@@ -69,20 +69,11 @@ def main() -> int:
     text = f"# Exported models `{args.models}` across worlds (SIMULATED)\n\n"
     results: dict[str, object] = {"simulated": True, "models": str(args.models), "precision": args.precision}
     for name, folder in worlds.items():
-        command = [sys.executable, "-m", "training", "features", "--recordings", str(folder), "--tracker", "bytetrack",
-                   "--camera-motion", args.camera_motion, "--workers", str(args.workers), "--quiet"]
-        print("$", " ".join(command), flush=True)
-        subprocess.run(command, check=True)
-        rows, counts = world_rows(DataPaths(folder, None, args.cache), args.models, args.precision)
-        text += f"## Test split of world `{name}` ({folder})\n\n" + format_table(rows)
-        text += f"\nExcluded and counted: {json.dumps(counts)}\n\n"
-        results[name] = {"table": {row: table.to_json() for row, table in rows.items()}, "counts": counts}
-    text += f"Wall time {time.perf_counter() - started:.0f} s.\n"
-    print(text)
-    if args.report is not None:
-        args.report.parent.mkdir(parents=True, exist_ok=True)
-        args.report.write_text(text)
-        args.report.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+        front_end(folder, args.camera_motion, args.workers)
+        section, results[name] = world_section(name, folder, *world_rows(DataPaths(folder, None, args.cache),
+                                                                         args.models, args.precision))
+        text += section
+    finish_report(text, results, started, args.report)
     return 0
 
 
