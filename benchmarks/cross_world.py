@@ -114,14 +114,14 @@ def fitted_weight(checkpoint_path: Path, folders: list[Path], cache: Path) -> fl
     return fit_weight(parts)
 
 
-def world_rows(paths: DataPaths, checkpoints: dict[str, Path], weights: dict[str, float]
-               ) -> tuple[dict[str, AccuracyTable], dict[str, object]]:
+def world_rows(paths: DataPaths, checkpoints: dict[str, Path], weights: dict[str, float],
+               sensitivity: tuple[float, ...] = ()) -> tuple[dict[str, AccuracyTable], dict[str, object]]:
     """Rows for one world's test split: baselines, and ours under each named checkpoint (alone, fused with the cue at
-    the fixed weight and at the weight ``weights`` fitted for it); with a moving camera in some windows, ours and the
-    physics cue again on the moving and the still windows apart."""
+    the fixed weight, at the weight ``weights`` fitted for it, and at each ``sensitivity`` weight); with a moving
+    camera in some windows, ours and the physics cue again on the moving and the still windows apart."""
     first = Checkpoint.load(next(iter(checkpoints.values())))
     windows, counts = load_splits(paths, first.window, progress=False, which=("test",))["test"]
-    rows = _rows(windows, checkpoints, weights, baselines=True)
+    rows = _rows(windows, checkpoints, weights, baselines=True, sensitivity=sensitivity)
     moving = camera_moving(windows, paths.recordings)
     if moving.any() and (~moving).any():
         for label, keep in (("camera moving", moving), ("camera still", ~moving)):
@@ -131,8 +131,8 @@ def world_rows(paths: DataPaths, checkpoints: dict[str, Path], weights: dict[str
     return rows, counts.to_json()
 
 
-def _rows(windows: WindowSet, checkpoints: dict[str, Path], weights: dict[str, float], baselines: bool
-          ) -> dict[str, AccuracyTable]:
+def _rows(windows: WindowSet, checkpoints: dict[str, Path], weights: dict[str, float], baselines: bool,
+          sensitivity: tuple[float, ...] = ()) -> dict[str, AccuracyTable]:
     rows: dict[str, AccuracyTable] = {}
     if baselines:
         rows["random guess"] = random_guess(windows)
@@ -147,6 +147,9 @@ def _rows(windows: WindowSet, checkpoints: dict[str, Path], weights: dict[str, f
         rows[f"{FUSED_LABEL}, {label}"] = score(windows, fuse(ours, physics))
         rows[f"{FUSED_LABEL} at weight {weights[label]:g} (fitted on its training worlds' validation), {label}"] = \
             score(windows, fuse(ours, physics, weights[label]))
+        for weight in sensitivity:
+            rows[f"{FUSED_LABEL} at weight {weight:g} (sensitivity on this test split, not for choosing), {label}"] = \
+                score(windows, fuse(ours, physics, weight))
     return rows
 
 
@@ -161,6 +164,8 @@ def main() -> int:
     parser.add_argument("--camera-motion", choices=["none", "subtract-background"], default="subtract-background",
                         help="the front end's --camera-motion (existing feature caches are reused as they are)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads while training")
+    parser.add_argument("--sensitivity", type=float, nargs="*", default=[], metavar="WEIGHT",
+                        help="also fuse at these weights on each test split (how the figure moves; never for choosing)")
     parser.add_argument("--report", type=Path, default=None, help="markdown report (and .json beside)")
     args = parser.parse_args()
     worlds = {name: Path(folder) for name, folder in (item.split("=", 1) for item in args.world)}
@@ -188,7 +193,7 @@ def main() -> int:
             checkpoints["leave-one-world-out (never saw this world)"] = runs[f"without-{name}"]
             weights["leave-one-world-out (never saw this world)"] = fitted[f"without-{name}"]
         section, results[name] = world_section(name, folder, *world_rows(DataPaths(folder, None, args.runs / "windows"),
-                                                                         checkpoints, weights))
+                                                                         checkpoints, weights, tuple(args.sensitivity)))
         text += section
     finish_report(text, results, started, args.report)
     return 0
