@@ -66,3 +66,22 @@ def test_a_scene_the_front_end_cannot_read_is_reported_and_counted(tmp_path, wri
     windows, counts = load_split(tmp_path / "sim", ["broken", "good"], None, tmp_path / "cache", progress=False, allow_missing=True)
     assert counts.pairs["scenes_without_features"] == 1
     assert set(windows.window_scene) == {"good"}
+
+
+def test_a_cache_made_by_another_front_end_is_stale(tmp_path, write_recording):
+    from training.dataset import cache_fits
+
+    folder, log = write_recording(tmp_path / "sim" / "scene", frames=200)
+    path = folder / "features.npz"
+    asked = {"tracker": "bytetrack", "camera_motion": "subtract-background", "detector": "auto"}
+    assert not cache_fits(path, asked)  # none yet
+    write_feature_cache(path, log, FeatureOptions())
+    assert cache_fits(path, asked)  # says nothing of how it was made: taken as it is
+    stages = {"detector": "recorded", "tracker": "bytetrack", "shoulders": "keep", "camera_motion": "none"}
+    write_feature_cache(path, log, FeatureOptions(), meta={"stages": stages})
+    assert not cache_fits(path, asked)
+    assert cache_fits(path, {**asked, "camera_motion": "none"})
+    assert cache_fits(path, {"tracker": "auto", "camera_motion": "none", "detector": "recorded"})
+    assert not cache_fits(path, {**asked, "camera_motion": "none", "detector": "movenet"})
+    path.write_bytes(b"not a cache")
+    assert not cache_fits(path, {**asked, "camera_motion": "none"})

@@ -17,6 +17,7 @@ import importlib
 import json
 import subprocess
 import sys
+import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
 from tqdm import tqdm
+from vehicle_sdk.features import read_feature_cache_meta
 
 from training.config import WindowConfig
 from training.segments import SegmentCounts, feature_log, recording_windows
@@ -183,18 +185,38 @@ def _features_of(job: tuple[Path, Path, str, str, str]) -> str | None:
     return None
 
 
+def cache_fits(path: Path, asked: dict[str, str]) -> bool:
+    """Whether the feature cache at ``path`` exists and was made by the front end ``asked`` for.
+
+    ``asked`` maps front-end stages (``tracker``, ``camera_motion``, ``detector``) to the names given on the command
+    line; "auto" accepts whatever the front end chose. A cache whose meta does not say how it was made (written by
+    :func:`vehicle_sdk.features.write_feature_cache` directly) is taken as it is; one that says otherwise is stale.
+    """
+    if not path.is_file():
+        return False
+    try:
+        stages = read_feature_cache_meta(path).get("stages")
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return False
+    if not isinstance(stages, dict):
+        return True
+    return all(name == "auto" or stages.get(stage) == name for stage, name in asked.items())
+
+
 def compute_features(root: Path, scenes: list[str], features_dir: Path | None, progress: bool = True,
                      tracker: str = "auto", workers: int = 1, camera_motion: str = "none",
                      detector: str = "auto") -> dict[str, str]:
-    """Run the vehicle SDK's front end (``python -m vehicle_sdk features``) on scenes without a cache.
+    """Run the vehicle SDK's front end (``python -m vehicle_sdk features``) on scenes without a cache that fits.
 
     One process per scene (``workers`` at a time), so a scene that fails is reported and the rest go on.
     ``tracker`` is the front end's ``--tracker`` ("bytetrack" links every scene's detections with our tracker,
     whatever ids the folder has); ``camera_motion`` its ``--camera-motion``; ``detector`` its ``--detector`` (a
     detector that runs on the pixels instead of the folder's boxes: the end-to-end path, with ByteTrack and the pose
-    model). Returns {scene: error text} for the failures.
+    model). A cache made with other choices is made again (:func:`cache_fits`), so one folder's caches never mix
+    front ends. Returns {scene: error text} for the failures.
     """
-    todo = [s for s in scenes if not feature_cache_path(features_dir, root, s).is_file()]
+    asked = {"tracker": tracker, "camera_motion": camera_motion, "detector": detector}
+    todo = [s for s in scenes if not cache_fits(feature_cache_path(features_dir, root, s), asked)]
     jobs = [(root / s, feature_cache_path(features_dir, root, s), tracker, camera_motion, detector) for s in todo]
     bar = tqdm(total=len(jobs), desc="features", unit="scene", disable=not progress)
     failures: dict[str, str] = {}
