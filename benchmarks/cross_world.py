@@ -162,7 +162,7 @@ def main() -> int:
                         help="extra arguments for python -m training train (one string)")
     parser.add_argument("--workers", type=int, default=2, help="scenes through the front end at once")
     parser.add_argument("--camera-motion", choices=["none", "subtract-background"], default="subtract-background",
-                        help="the front end's --camera-motion (existing feature caches are reused as they are)")
+                        help="the front end's --camera-motion (a cache made with another mode is made again)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads while training")
     parser.add_argument("--sensitivity", type=float, nargs="*", default=[], metavar="WEIGHT",
                         help="also fuse at these weights on each test split (how the figure moves; never for choosing)")

@@ -60,7 +60,7 @@ def main() -> int:
     parser.add_argument("--cache", type=Path, required=True, help="window cache (outside the repository)")
     parser.add_argument("--precision", choices=PRECISIONS, default="int8", help="encoder files to run (default int8)")
     parser.add_argument("--camera-motion", choices=["none", "subtract-background"], default="none",
-                        help="the front end's --camera-motion for missing feature caches (default none)")
+                        help="the front end's --camera-motion for caches still to make (default none)")
     parser.add_argument("--workers", type=int, default=1, help="scenes through the front end at once")
     parser.add_argument("--report", type=Path, default=None, help="markdown report (and .json beside)")
     args = parser.parse_args()
