@@ -8,9 +8,11 @@ Scenes come from the project's simulator, because the real clips hold at most fo
 1. stage medians (ms/frame) with the scene's true boxes fed to ByteTrack, so that exactly N people go
    through shoulders and superpixels; the detector is timed on the same frames on its own;
 2. the whole front end with the detector every n-th frame (the tracker bridging by flow between) and each
-   person's pose every m-th frame (``--rates n:m ...``), as mean ms/frame (throughput, SSDLite's cost
+   person's pose every m-th frame (``--rates n:m ...``), as mean ms/frame (throughput, the detector's cost
    charged on detection frames) and recall of
-   the tracked boxes against the true boxes (IoU ≥ 0.5); and SSDLite's own recall on the simulated people.
+   the tracked boxes against the true boxes (IoU ≥ 0.5); and the detector's own recall on the simulated people.
+
+``--detector`` picks the detector timed (default: the vehicle SDK's default, MoveNet MultiPose).
 
 The process is pinned to one CPU and every library to one thread.
 """
@@ -29,7 +31,7 @@ for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from vehicle_sdk.perception.detectors import create_detector  # noqa: E402
+from vehicle_sdk.perception.detectors import DEFAULT_DETECTOR, create_detector  # noqa: E402
 from vehicle_sdk.perception.detectors.recorded import RecordedDetector  # noqa: E402
 from vehicle_sdk.perception.draw import draw_front_end  # noqa: E402
 from vehicle_sdk.perception.pipeline import STAGES, FrontEnd, FrontEndOptions  # noqa: E402
@@ -74,10 +76,12 @@ def main() -> int:
     parser.add_argument("--rates", nargs="+", default=["1:1", "2:2", "3:3", "3:6"],
                         help="DETECT_EVERY:POSE_EVERY pairs for the whole-front-end runs")
     parser.add_argument("--figure", type=Path, help="PNG of the busiest frame of the last scene (stage run)")
+    parser.add_argument("--detector", choices=("movenet", "ssdlite"), default=DEFAULT_DETECTOR,
+                        help=f"the detector timed and charged (default {DEFAULT_DETECTOR}, the SDK's)")
     args = parser.parse_args()
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     cv2.setNumThreads(1)
-    ssdlite = create_detector("ssdlite")
+    detector = create_detector(args.detector)
     for folder in args.recordings:
         recording = Recording.open(folder)
         with recording.frames() as source:
@@ -103,16 +107,16 @@ def main() -> int:
         detect_ms = []
         for frame in frames:
             start = cv2.getTickCount()
-            ssdlite.detect(frame)
+            detector.detect(frame)
             detect_ms.append((cv2.getTickCount() - start) / cv2.getTickFrequency() * 1e3)
         stage_ms["detect"] = detect_ms[WARM_UP_FRAMES:]
         medians = {s: round(float(np.median(v)), 2) for s, v in stage_ms.items() if v}
         medians["superpixels_per_person"] = round(medians["superpixels"] / max(people, 1), 2)
         medians["shoulders_per_person"] = round(medians["shoulders"] / max(people, 1), 2)
         # 2. The whole front end at the given detection and pose rates. The scene's true boxes
-        # stand in for the detector on its frames (the simulated people are too unlike real ones for SSDLite,
-        # see below), and SSDLite's measured median is charged on those frames, so the cost is that of the
-        # real detector while recall measures only what the flow bridging loses.
+        # stand in for the detector on its frames (the simulated people are less alike real ones than a detector
+        # needs, see below), and the detector's measured median is charged on those frames, so the cost is that of
+        # the real detector while recall measures only what the flow bridging loses.
         sx, sy = 691 / recording.scene.width_px, 389 / recording.scene.height_px
         whole = {}
         for rate in args.rates:
@@ -136,11 +140,11 @@ def main() -> int:
                 "composed_ms_per_frame": round(composed, 1), "composed_fps": round(1e3 / composed, 1),
                 "measured_mean_ms_per_frame": round(float(np.mean(totals)), 1),
                 "tracked_recall_vs_truth": round(found / max(reference, 1), 3)}
-        ssdlite_found = sum(matches(ssdlite.detect(f).xyxy_px, truth[f.index].xyxy_px) for f in frames if truth.get(f.index) is not None)
-        whole["ssdlite_recall_on_simulated_people"] = round(ssdlite_found / max(sum(len(d) for d in truth.values() if d is not None), 1), 3)
+        found_alone = sum(matches(detector.detect(f).xyxy_px, truth[f.index].xyxy_px) for f in frames if truth.get(f.index) is not None)
+        whole[f"{args.detector}_recall_on_simulated_people"] = round(found_alone / max(sum(len(d) for d in truth.values() if d is not None), 1), 3)
         superpixels = {"identities": int(len(spans)), "median_lifetime_frames": float(np.median(spans)),
                        "alive_after_150_frames": survival}
-        print(json.dumps({"scene": folder.name, "people": people, "frames": len(frames), "stage_median_ms": medians,
+        print(json.dumps({"scene": folder.name, "detector": args.detector, "people": people, "frames": len(frames), "stage_median_ms": medians,
                           "superpixels": superpixels, "front_end": whole}), flush=True)
     return 0
 
