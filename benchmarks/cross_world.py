@@ -119,37 +119,36 @@ def world_rows(paths: DataPaths, checkpoints: dict[str, Path], weights: dict[str
     """Rows for one world's test split: baselines, and ours under each named checkpoint (alone, fused with the cue at
     the fixed weight, at the weight ``weights`` fitted for it, and at each ``sensitivity`` weight); with a moving
     camera in some windows, ours and the physics cue again on the moving and the still windows apart."""
-    first = Checkpoint.load(next(iter(checkpoints.values())))
-    windows, counts = load_splits(paths, first.window, progress=False, which=("test",))["test"]
-    rows = _rows(windows, checkpoints, weights, baselines=True, sensitivity=sensitivity)
+    loaded = {label: Checkpoint.load(path) for label, path in checkpoints.items()}
+    windows, counts = load_splits(paths, next(iter(loaded.values())).window, progress=False, which=("test",))["test"]
+    physics = physics_cue(windows)
+    ours = {label: torch_distances(c.imu_encoder, c.visual_encoder, windows, c.normalisation, c.distance_rule)
+            for label, c in loaded.items()}
+    rows: dict[str, AccuracyTable] = {"random guess": random_guess(windows)}
+    rows.update({name: score(windows, method(windows)) for name, method in METHODS.items()})
+    rows.update(_rows(windows, physics, ours, weights, sensitivity))
     moving = camera_moving(windows, paths.recordings)
     if moving.any() and (~moving).any():
         for label, keep in (("camera moving", moving), ("camera still", ~moving)):
-            subset = windows.subset_samples(keep)
-            rows.update({f"{name} [{label}]": table
-                         for name, table in _rows(subset, checkpoints, weights, baselines=False).items()})
+            kept = np.flatnonzero(keep)
+            subset = {name: [distances[q] for q in kept] for name, distances in ours.items()}
+            rows.update({f"{name} [{label}]": table for name, table in
+                         _rows(windows.subset_samples(keep), [physics[q] for q in kept], subset, weights).items()})
     return rows, counts.to_json()
 
 
-def _rows(windows: WindowSet, checkpoints: dict[str, Path], weights: dict[str, float], baselines: bool,
+def _rows(windows: WindowSet, physics: list[np.ndarray], ours: dict[str, list[np.ndarray]], weights: dict[str, float],
           sensitivity: tuple[float, ...] = ()) -> dict[str, AccuracyTable]:
-    rows: dict[str, AccuracyTable] = {}
-    if baselines:
-        rows["random guess"] = random_guess(windows)
-        rows.update({name: score(windows, method(windows)) for name, method in METHODS.items()})
-    physics = physics_cue(windows)
-    rows[PHYSICS_LABEL] = score(windows, physics)
-    for label, path in checkpoints.items():
-        checkpoint = Checkpoint.load(path)
-        ours = torch_distances(checkpoint.imu_encoder, checkpoint.visual_encoder, windows, checkpoint.normalisation,
-                               checkpoint.distance_rule)
-        rows[f"ours, {label}"] = score(windows, ours)
-        rows[f"{FUSED_LABEL}, {label}"] = score(windows, fuse(ours, physics))
+    """The physics cue, and per checkpoint label ours alone and fused, from distances [N_q] per sample of ``windows``."""
+    rows = {PHYSICS_LABEL: score(windows, physics)}
+    for label, distances in ours.items():
+        rows[f"ours, {label}"] = score(windows, distances)
+        rows[f"{FUSED_LABEL}, {label}"] = score(windows, fuse(distances, physics))
         rows[f"{FUSED_LABEL} at weight {weights[label]:g} (fitted on its training worlds' validation), {label}"] = \
-            score(windows, fuse(ours, physics, weights[label]))
+            score(windows, fuse(distances, physics, weights[label]))
         for weight in sensitivity:
             rows[f"{FUSED_LABEL} at weight {weight:g} (sensitivity on this test split, not for choosing), {label}"] = \
-                score(windows, fuse(ours, physics, weight))
+                score(windows, fuse(distances, physics, weight))
     return rows
 
 

@@ -149,13 +149,15 @@ def run_evaluate(
 
     def table(windows: WindowSet) -> dict[str, AccuracyTable]:
         rows: dict[str, AccuracyTable] = {"random guess": random_guess(windows)}
+        physics = physics_cue(windows)
         if baselines:
-            rows.update(_handcrafted_rows(windows))
+            rows.update({name: score(windows, method(windows)) for name, method in HANDCRAFTED_METHODS.items()})
+            rows[PHYSICS_LABEL] = score(windows, physics)
             rows.update({name: score(windows, method.distances(windows)) for name, method in trained.items()})  # type: ignore[attr-defined]
         ours = torch_distances(checkpoint.imu_encoder, checkpoint.visual_encoder, windows, checkpoint.normalisation,
                                checkpoint.distance_rule)
         rows["ours (torch fp32)"] = score(windows, ours)
-        rows[FUSED_LABEL] = score(windows, fuse(ours, physics_cue(windows)))
+        rows[FUSED_LABEL] = score(windows, fuse(ours, physics))
         return rows
 
     rows = table(test_windows)
@@ -198,12 +200,6 @@ def _orientation_baseline(
         for scene in tqdm(wanted, desc="crops", unit="scene", disable=not progress, leave=False)
     }
     return orientation_cnn.train_orientation(train_windows, crops, epochs=epochs, progress=progress)
-
-
-def _handcrafted_rows(test_windows: WindowSet) -> dict[str, AccuracyTable]:
-    """Baselines 1-4 (:mod:`training.baselines.handcrafted`) and 7 (the physics cue), none trained."""
-    methods = {**HANDCRAFTED_METHODS, PHYSICS_LABEL: physics_cue}
-    return {name: score(test_windows, method(test_windows)) for name, method in methods.items()}
 
 
 def _ablation(paths: DataPaths, checkpoint: Checkpoint, ablation: str, epochs: int, progress: bool) -> dict[str, AccuracyTable]:

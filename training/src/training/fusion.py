@@ -36,8 +36,8 @@ def centred(distances: list[np.ndarray]) -> list[np.ndarray]:
 
 def pooled_spread(rows: list[np.ndarray]) -> float:
     """Root mean square over every value of the centred ``rows``; 1.0 when there is no spread at all."""
-    values = np.concatenate([row for row in rows if len(row) > 1]) if any(len(row) > 1 for row in rows) else np.zeros(0)
-    spread = float(np.sqrt(np.mean(values**2))) if values.size else 0.0
+    compared = [row for row in rows if len(row) > 1]
+    spread = float(np.sqrt(np.mean(np.concatenate(compared) ** 2))) if compared else 0.0
     return spread if spread > 0.0 else 1.0
 
 
