@@ -6,7 +6,10 @@ use std::path::PathBuf;
 use prost::Message;
 
 fn main() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared_proto/proto");
+    // Read at run time, not compiled in: a build script cached in a target dir shared with another checkout
+    // would otherwise read that checkout's .proto files (or fail where it is gone).
+    let manifest_dir = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
+    let root = PathBuf::from(manifest_dir).join("../shared_proto/proto");
     let files: Vec<PathBuf> = ["booking", "clock", "common", "consent", "imu", "match"]
         .iter()
         .map(|name| root.join(format!("rendezvous/v1/{name}.proto")))
