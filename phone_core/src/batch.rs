@@ -11,8 +11,9 @@ use crate::proto::ImuBatch;
 pub const ACCELERATION_SCALE_MPS2: f32 = 0.002;
 /// rad/s per count: ±32.8 rad/s in int16.
 pub const ROTATION_RATE_SCALE_RADPS: f32 = 0.001;
-/// Samples per batch: 200 ms at 100 Hz (docs/protocol.md).
-pub const BATCH_SAMPLES: usize = 20;
+/// Samples per batch: 400 ms at 100 Hz (docs/protocol.md), `shared_proto.batch.BATCH_SAMPLES`; the interop test
+/// (`tests/phone_core/test_interop.py`) holds the two equal.
+pub const BATCH_SAMPLES: usize = 40;
 /// A decoder refuses batches claiming more samples.
 pub const MAX_BATCH_SAMPLES: u32 = 1000;
 

@@ -39,7 +39,7 @@ pub struct PhoneOptions {
     /// ns the grant lasts (at most 30 minutes, and never past the ticket).
     pub validity_ns: i64,
     pub pipeline: PipelineOptions,
-    /// Samples per ImuBatch (20 = 200 ms).
+    /// Samples per ImuBatch (40 = 400 ms).
     pub batch_samples: usize,
     /// ns of sealed stream the history serves.
     pub history_ns: i64,
@@ -48,7 +48,7 @@ pub struct PhoneOptions {
 }
 
 impl PhoneOptions {
-    /// The defaults of `phone_sdk` (both fields, 10 minutes, 8 Hz low-pass, 20-sample batches, 10 s history).
+    /// The defaults of `phone_sdk` (both fields, 10 minutes, 8 Hz low-pass, 40-sample batches, 10 s history).
     pub fn new(
         ride_id: &str,
         vehicle: VehiclePublicKey,

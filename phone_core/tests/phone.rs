@@ -2,6 +2,7 @@
 
 use ed25519_dalek::{Signer, SigningKey};
 use prost::Message;
+use rendezvous_phone_core::batch::BATCH_SAMPLES;
 use rendezvous_phone_core::consent::DeviceKey;
 use rendezvous_phone_core::contract::{signing_input, SealKind, MATCH_CONTEXT, TICKET_CONTEXT};
 use rendezvous_phone_core::imu::samples::CoreMotionSample;
@@ -104,7 +105,7 @@ fn pushed_samples_become_sealed_batches_kept_in_the_history_until_revoked() {
         sealed.extend(phone.push_core_motion(chunk, Some(receipts), None).unwrap().batches);
     }
     sealed.extend(phone.finish());
-    assert!(sealed.len() >= 14);
+    assert!(sealed.len() >= 300 / BATCH_SAMPLES - 1, "3 s of samples: about 300 / BATCH_SAMPLES batches");
     let sequences: Vec<u64> = sealed
         .iter()
         .map(|payload| open_sealed_batch(payload, &phone.grant.batch_key, RIDE).unwrap().sequence)

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from phone_sdk.consent import DeviceKey
-from shared_proto.batch import ACCELERATION_SCALE_MPS2, ROTATION_RATE_SCALE_RADPS
+from shared_proto.batch import ACCELERATION_SCALE_MPS2, BATCH_SAMPLES, ROTATION_RATE_SCALE_RADPS
 from shared_proto.booking import BookingKey, ticket_to_text
 from shared_proto.imu.pipeline import process_csv
 
@@ -127,5 +127,5 @@ def test_the_rust_phone_streams_to_the_python_vehicle_and_checks_its_results(pho
     quantised = np.concatenate([np.rint(offline.acceleration_mps2 / ACCELERATION_SCALE_MPS2) * ACCELERATION_SCALE_MPS2,
                                 np.rint(offline.rotation_rate_radps / ROTATION_RATE_SCALE_RADPS) * ROTATION_RATE_SCALE_RADPS], axis=1)
     np.testing.assert_allclose(samples, quantised, rtol=0, atol=1e-9)
-    # Batches are cut on multiples of 20 grid samples counted from the grant's start: 30 or 31 of them here.
-    assert len(offline) // 20 <= done["batches_sent"] <= len(offline) // 20 + 2
+    # Batches are cut on multiples of the Python SDK's batch length counted from the grant's start, as the Rust core cuts them.
+    assert len(offline) // BATCH_SAMPLES <= done["batches_sent"] <= len(offline) // BATCH_SAMPLES + 2

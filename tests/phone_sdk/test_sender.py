@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from shared_proto.batch import decode_batch
+from shared_proto.batch import BATCH_SAMPLES, decode_batch
 from shared_proto.imu.checks import ChunkError, LikelyUnitsError
 from phone_sdk.consent import ConsentError, DeviceKey, InvalidVehicleKeyError
 from shared_proto.sealing import open_sealed_batch
@@ -254,7 +254,7 @@ def test_bad_input_is_typed_or_counted_and_the_stream_goes_on(link):
         sender.push_core_motion(later, np.tile([0.0, 0.0, 9.81], (150, 1)), np.zeros((150, 3)), received[-1] + (later - times[-1]) * 1e9)
         sender.flush()
     assert sender.push_core_motion([], np.zeros((0, 3)), np.zeros((0, 3))) == 0
-    assert sender.stats.batches_sent > 5
+    assert sender.stats.batches_sent >= len(times) // BATCH_SAMPLES
 
 
 @pytest.mark.parametrize("key", ["", "rdzv-vehicle-v1:AAAA", "ssh-ed25519 AAAA"])
@@ -299,7 +299,7 @@ def test_android_samples_are_sent_too(link):
     for start in range(0, 300, 7):
         sender.push_android(elapsed_ns[start : start + 7], linear[start : start + 7], np.zeros((len(linear[start : start + 7]), 3)), received[start : start + 7])
     sender.flush()
-    assert sender.stats.batches_sent >= 6  # 1.5 s of input = 7 batches of 200 ms, the last still filling
+    assert sender.stats.batches_sent >= 150 // BATCH_SAMPLES - 1  # 1.5 s of input, the last batch still filling
 
 
 def test_nothing_is_sent_past_the_grant_expiry(vehicle):
@@ -311,7 +311,8 @@ def test_nothing_is_sent_past_the_grant_expiry(vehicle):
         sender.push_core_motion(times, user_g, rotation, received)
         sender.flush()
         sender.close()
-        assert sender.stats.batches_sent in (5, 6)
+        # The grant's last second (~100 grid samples, up to the sample at not-after), cut on sequence multiples.
+        assert sender.stats.batches_sent in (-(-100 // BATCH_SAMPLES), -(-100 // BATCH_SAMPLES) + 1)
         assert 180 <= sender.rejections["after_grant_expiry"] <= 210  # the last ~2 s of grid samples
         last = decode_batch(open_sealed_batch(sender.history()[-1], sender.grant.batch_key, RIDE))
         assert last.utc_ns()[-1] <= sender.grant.not_after_utc_ns < last.utc_ns()[-1] + 10_000_000
@@ -324,7 +325,7 @@ def test_a_failing_app_callback_does_not_stop_the_stream(vehicle):
     with PhoneSender(_options(vehicle, on_motion=broken)) as sender:
         times, user_g, rotation = _walk(8.0)
         _push_live(sender, times, user_g, rotation, _receipts(times))
-        assert sender.motion.status is not None and sender.stats.batches_sent >= 35
+        assert sender.motion.status is not None and sender.stats.batches_sent >= 800 // BATCH_SAMPLES - 2
 
 
 def test_close_releases_the_session_even_when_the_buffered_samples_are_refused(vehicle):

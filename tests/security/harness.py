@@ -25,6 +25,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from shared_proto.batch import BATCH_SAMPLES
+
 from ..waiting import free_port
 
 HERE = Path(__file__).resolve().parent
@@ -32,7 +34,6 @@ REPO = HERE.parents[1]
 ATTACKER = HERE / "attacker.py"
 PHONE = HERE / "phone.py"
 VEHICLE = HERE / "vehicle.py"
-BATCH_SAMPLES = 20  # shared_proto.batch.BATCH_SAMPLES
 VEHICLE_ID = "vehicle-sec-1"
 
 
@@ -339,7 +340,7 @@ class Processes:
 
 def stream_bounds(batches_sent: int) -> tuple[int, int]:
     """Samples a stream of ``batches_sent`` batches holds: every batch full but the first and the last
-    (batches are cut where the sequence is a multiple of 20, so both ends may be partial)."""
+    (batches are cut where the sequence is a multiple of ``BATCH_SAMPLES``, so both ends may be partial)."""
     return max(1, (batches_sent - 2) * BATCH_SAMPLES + 2), batches_sent * BATCH_SAMPLES
 
 

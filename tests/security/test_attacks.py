@@ -389,7 +389,8 @@ def test_an_eavesdropper_learns_no_ids_keys_fields_or_samples(world, procs):
     """A ``**`` subscriber, a ``**`` liveliness subscriber, a ``**`` queryable and gets on the ride's
     keys during a normal ride: no ride id, vehicle id, rider public key, booking id, vehicle public
     key, field name or plaintext sample value in any key or payload; batches are sealed and padded,
-    their payloads take at most 2 sizes."""
+    the payloads of all but the stream's first and last (partial: their sequences say so in the clear)
+    take at most 2 sizes."""
     capture_path = world.root / "capture.jsonl"
     vehicle = procs.vehicle()
     procs.attacker("capture", f"--out={capture_path}", "--queryable", "--query-kinds=grant,imu", "--query-seconds=15")
@@ -422,8 +423,10 @@ def test_an_eavesdropper_learns_no_ids_keys_fields_or_samples(world, procs):
     batches = [r for r in records if r["kind"] in ("put", "reply") and r["key"].endswith(f"/imu/{grant}")]
     live = [r for r in batches if r["kind"] == "put"]
     assert len({imu_pb2.SealedBatch.FromString(r["payload"]).sequence for r in batches}) >= done["batches_sent"] // 2
-    sizes = {len(r["payload"]) for r in live}
-    print(f"metadata: {len(records)} records, {len(live)} live batches, payload sizes {sorted(sizes)}")
+    by_sequence = sorted(live, key=lambda r: imu_pb2.SealedBatch.FromString(r["payload"]).sequence)
+    sizes = {len(r["payload"]) for r in by_sequence[1:-1]}
+    print(f"metadata: {len(records)} records, {len(live)} live batches, payload sizes {sorted({len(r['payload']) for r in live})}")
+    # Two sizes: the outer sequence's varint grows by a byte at 128.
     assert len(sizes) <= 2, sorted(sizes)
     for record in batches:
         sealed = imu_pb2.SealedBatch.FromString(record["payload"])

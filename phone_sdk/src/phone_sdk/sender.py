@@ -122,7 +122,7 @@ class PhoneSenderOptions:
         multicast_scouting: off by default (explicit endpoints).
         lease_ms: Zenoh link lease: a vanished peer is noticed within about this long.
         history_s: how much of the sealed stream the history queryable serves.
-        batch_samples: samples per ImuBatch (20 = 200 ms, docs/protocol.md).
+        batch_samples: samples per ImuBatch (40 = 400 ms, docs/protocol.md).
         on_match: a :data:`MatchCallback`, called with each :class:`MatchNotice` that the granted vehicle
             signed for this grant.
         on_motion: a :data:`MotionCallback`, called when the last 5 s change between enough and too little motion.

@@ -28,10 +28,11 @@ below the paper's 0.02 m/s² motion threshold and far below phone accelerometer 
 ROTATION_RATE_SCALE_RADPS = float(np.float32(0.001))
 """rad/s per count: ±32.8 rad/s in int16 (phone gyroscopes saturate near 34.9 rad/s)."""
 
-BATCH_SAMPLES = 20
-"""Samples per batch: 200 ms at 100 Hz (docs/protocol.md). 100 ms batches cost 1.9 KB/s on the
-wire, over the 1.5 KB/s goal, because each batch carries ~100 bytes of headers, nonce and tag;
-200 ms batches measure 1.34 KB/s (BENCHMARKS.md, "Phone SDK")."""
+BATCH_SAMPLES = 40
+"""Samples per batch: 400 ms at 100 Hz (docs/protocol.md). Each batch carries ~100 bytes of headers,
+nonce and tag, and is padded to one of ``contract.PADDED_BATCH_BYTES``: 20-sample batches padded to
+264 B cost 1.6 KB/s of SealedBatch payload, over the 1.5 KB/s goal; 40-sample batches (every one of
+the real recordings' within 512 B) cost 1.42 KB/s (``benchmarks/batch_lengths.py``)."""
 
 MAX_BATCH_SAMPLES = 1000
 """A decoder refuses batches claiming more samples (nothing legitimate is that large)."""

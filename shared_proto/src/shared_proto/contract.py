@@ -36,8 +36,11 @@ TAG_BYTES = 16
 SHOW_NONCE_BYTES = 16
 
 # An ImuBatch is padded (its ``padding`` field) to the smallest of these serialised sizes that holds
-# it, so that an observer sees a few sizes, not one that follows the rider's motion. 264 holds every
-# 20-sample batch of the real recordings (unpadded 61-258 bytes, median 169; BENCHMARKS.md, "Phone SDK").
+# it, so that an observer sees a few sizes, not one that follows the rider's motion. 512 holds every
+# 40-sample batch (``batch.BATCH_SAMPLES``) of the real recordings (unpadded 277-452 bytes, median 297; the
+# partial ones at gaps and ends from 61), 264 the short partial ones (benchmarks/batch_lengths.py). A batch
+# 130 bytes short of a size cannot land on it (no padding field adds exactly 130 bytes: sealing._filler_bytes)
+# and takes the next one: 3 of the 1 250 real 40-sample batches (382 bytes) go to 1024.
 PADDED_BATCH_BYTES = (264, 512, 1024, 4096, 16384, 65536 - 1024)
 
 # No Rendezvous message needs more: a receiver drops anything larger unread.

@@ -15,6 +15,7 @@ import pytest
 import zenoh
 from phone_sdk.consent import DeviceKey
 from phone_sdk.sender import PhoneSender, PhoneSenderOptions
+from shared_proto.batch import BATCH_SAMPLES
 from shared_proto.keys import PREFIX, grant_key, imu_key, ride_tag
 
 from vehicle_sdk.receiver import VehicleReceiver, VehicleReceiverOptions
@@ -148,7 +149,7 @@ def test_the_phone_sdk_streams_to_its_vehicle_through_the_tls_router(deployment,
             assert net.wait_until(lambda: receiver.grants("ride-A") == [grant_id], DEADLINE_S), "grant through the router"
             # The phone's pipeline holds its newest samples back (filter, whole batches): most of the 2 s arrive.
             assert net.wait_until(lambda: len(receiver.core.buffered_samples("ride-A", grant_id)[0]) >= 150, DEADLINE_S)
-            assert phone.stats.batches_sent >= 8 and not phone.stats.rejections
+            assert phone.stats.batches_sent >= 200 // BATCH_SAMPLES - 1 and not phone.stats.rejections
         assert receiver.rejection_counts() == {}
 
 

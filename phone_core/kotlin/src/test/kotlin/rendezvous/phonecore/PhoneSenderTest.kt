@@ -108,7 +108,8 @@ class PhoneSenderTest {
                 assertEquals(Decision.MATCH, notice.get().decision)
                 assertEquals(3L, notice.get().trackId)
                 assertEquals(1L, stats.matchesDelivered)
-                assertTrue(stats.batchesSent >= 10, "batches sent: ${stats.batchesSent}")
+                // 300 samples in 40-sample batches (shared_proto.batch.BATCH_SAMPLES): 7 or 8, the last one still filling.
+                assertTrue(stats.batchesSent >= 6, "batches sent: ${stats.batchesSent}")
             }
         } finally {
             runCatching {
