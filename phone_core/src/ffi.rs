@@ -4,17 +4,19 @@
 //! Conventions: strings are NUL-terminated UTF-8; arrays are pointer + count (vectors interleaved
 //! x0, y0, z0, x1, ...); a function that can fail returns a negative number (or NULL) and writes a one-line
 //! reason into the caller's `error` buffer when one is given. A sender handle is used from one app thread;
-//! the match callback is called on a Zenoh thread and must return quickly. Nothing here panics across the
-//! boundary: a panic inside becomes an error return.
+//! the match and show callbacks are called on a Zenoh thread and must return quickly. Nothing here panics
+//! across the boundary: a panic inside becomes an error return.
 
-use std::ffi::{c_char, c_void, CStr};
+use std::ffi::{c_char, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Duration;
 
 use crate::consent::DeviceKey;
+use crate::contract::{MAX_SHOW_BEATS, SHOW_NONCE_BYTES};
 use crate::imu::samples::{AndroidSample, CoreMotionSample};
 use crate::phone::{Phone, PhoneOptions};
 use crate::proto::MatchResult;
+use crate::show::ShowPrompt;
 use crate::text::{ticket_from_text, vehicle_key_from_text};
 use crate::transport::{now_utc_ns, PhoneSender, TransportOptions};
 
@@ -33,6 +35,34 @@ pub struct RdzvMatch {
     pub sequence: u64,
 }
 
+/// `RDZV_MAX_SHOW_BEATS` of the header: the beats a prompt can carry.
+pub const RDZV_MAX_SHOW_BEATS: usize = 8;
+const _: () = assert!(RDZV_MAX_SHOW_BEATS == MAX_SHOW_BEATS, "the header's beat array holds every beat of a request");
+
+/// A verified, fresh show request of the granted vehicle, as the show callback receives it: tell the rider
+/// `text` and pulse haptics and the screen at each of the `beat_count` first `beat_utc_ns`.
+#[repr(C)]
+pub struct RdzvShowPrompt {
+    /// `rendezvous.v1.GestureKind`: 1 raise, 2 shake.
+    pub gesture: i32,
+    /// What to tell the rider, NUL-terminated UTF-8 (`phone_sdk.show.PROMPT_TEXT`); valid during the call only.
+    pub text: *const c_char,
+    /// 1 to `RDZV_MAX_SHOW_BEATS`.
+    pub beat_count: u32,
+    /// The beats, UTC ns (the first `beat_count` are set, the rest 0).
+    pub beat_utc_ns: [i64; RDZV_MAX_SHOW_BEATS],
+    /// The first beat, UTC ns.
+    pub start_utc_ns: i64,
+    /// After this the vehicle no longer counts an answer, UTC ns.
+    pub deadline_utc_ns: i64,
+    /// The request's 16 fresh bytes (prompted once per nonce).
+    pub nonce: [u8; SHOW_NONCE_BYTES],
+    /// Strictly increasing per grant.
+    pub sequence: u64,
+    /// When the core handed the prompt to the app, UTC ns.
+    pub shown_utc_ns: i64,
+}
+
 /// What the sender did so far.
 #[repr(C)]
 pub struct RdzvStats {
@@ -42,10 +72,17 @@ pub struct RdzvStats {
     pub matches_delivered: u64,
     /// Results from the match key that were refused (forged, stale, for another grant, ...).
     pub matches_refused: u64,
+    pub prompts_shown: u64,
+    /// Show requests that were not prompted (forged, replayed, stale, too frequent, ...; by reason:
+    /// [`rdzv_sender_rejection_count`] of `show_<reason>`).
+    pub show_requests_refused: u64,
 }
 
 /// `callback(context, match)`: called on a Zenoh thread for each verified, fresh result.
 pub type RdzvMatchCallback = Option<extern "C" fn(context: *mut c_void, result: *const RdzvMatch)>;
+
+/// `callback(context, prompt)`: called on a Zenoh thread for each show request prompted.
+pub type RdzvShowCallback = Option<extern "C" fn(context: *mut c_void, prompt: *const RdzvShowPrompt)>;
 
 /// The handle an app holds (opaque in C).
 pub struct RdzvSender(PhoneSender);
@@ -113,7 +150,30 @@ pub unsafe extern "C" fn rdzv_ride_key_generate(out_private: *mut u8, out_public
     0
 }
 
+/// `function(context, prompt)` with `prompt` as the C struct (its text and arrays live for the call).
+fn call_show(function: extern "C" fn(*mut c_void, *const RdzvShowPrompt), context: *mut c_void, prompt: &ShowPrompt) {
+    let text = CString::new(prompt.text()).expect("the prompt texts hold no NUL");
+    let mut beat_utc_ns = [0; RDZV_MAX_SHOW_BEATS];
+    let beats = prompt.beat_utc_ns();
+    beat_utc_ns[..beats.len()].copy_from_slice(&beats);
+    let mut nonce = [0; SHOW_NONCE_BYTES];
+    nonce.copy_from_slice(&prompt.nonce);
+    let raw = RdzvShowPrompt {
+        gesture: prompt.gesture as i32,
+        text: text.as_ptr(),
+        beat_count: beats.len() as u32,
+        beat_utc_ns,
+        start_utc_ns: prompt.start_utc_ns,
+        deadline_utc_ns: prompt.deadline_utc_ns,
+        nonce,
+        sequence: prompt.sequence,
+        shown_utc_ns: prompt.shown_utc_ns,
+    };
+    function(context, &raw);
+}
+
 /// Sign a grant valid from now for `validity_minutes` and start streaming over Zenoh; NULL on failure.
+/// `on_match` and `on_show` (either may be NULL) are called with `context` on a Zenoh thread.
 ///
 /// # Safety
 /// Strings NUL-terminated (`connect`, `listen` may be NULL), `ride_key` 32 readable bytes, `error` writable
@@ -129,6 +189,7 @@ pub unsafe extern "C" fn rdzv_sender_start(
     listen: *const c_char,
     validity_minutes: f64,
     on_match: RdzvMatchCallback,
+    on_show: RdzvShowCallback,
     context: *mut c_void,
     error: *mut c_char,
     error_len: usize,
@@ -151,7 +212,7 @@ pub unsafe extern "C" fn rdzv_sender_start(
         let mut options = PhoneOptions::new(ride_id, vehicle, device_key, ticket);
         options.validity_ns = (validity_minutes * 60e9).round() as i64;
         let phone = Phone::new(options, now_utc_ns()).map_err(|e| e.to_string())?;
-        let callback = on_match.map(|function| {
+        let match_callback = on_match.map(|function| {
             let context = Context(context);
             Box::new(move |result: MatchResult| {
                 let notice = RdzvMatch {
@@ -166,7 +227,14 @@ pub unsafe extern "C" fn rdzv_sender_start(
                 function(context.0, &notice);
             }) as crate::transport::MatchCallback
         });
-        let callbacks = crate::transport::Callbacks { on_match: callback, on_show: None };
+        let show_callback = on_show.map(|function| {
+            let context = Context(context);
+            Box::new(move |prompt: ShowPrompt| {
+                let context = &context;
+                call_show(function, context.0, &prompt);
+            }) as crate::transport::ShowCallback
+        });
+        let callbacks = crate::transport::Callbacks { on_match: match_callback, on_show: show_callback };
         let sender = PhoneSender::start(phone, &transport, callbacks).map_err(|e| format!("zenoh: {e}"))?;
         Ok(Box::into_raw(Box::new(RdzvSender(sender))))
     })
@@ -304,15 +372,34 @@ pub unsafe extern "C" fn rdzv_sender_stats(sender: *mut RdzvSender, out: *mut Rd
         let sender = sender.as_ref().ok_or("sender is NULL")?;
         let out = out.as_mut().ok_or("out is NULL")?;
         let stats = sender.0.stats();
-        let refused = stats.rejections.iter().filter(|(reason, _)| reason.starts_with("match_")).map(|(_, n)| n).sum();
+        let refused = |prefix: &str| -> u64 {
+            stats.rejections.iter().filter(|(reason, _)| reason.starts_with(prefix)).map(|(_, n)| n).sum()
+        };
         *out = RdzvStats {
             batches_sent: stats.batches_sent,
             payload_bytes_sent: stats.payload_bytes_sent,
             clock_replies: stats.clock_replies,
             matches_delivered: stats.matches_delivered,
-            matches_refused: refused,
+            matches_refused: refused("match_"),
+            prompts_shown: stats.prompts_shown,
+            show_requests_refused: refused("show_"),
         };
         Ok(0)
+    })
+}
+
+/// How many times the core refused something for `reason` (`show_forged`, `show_too_frequent`, `match_stale`,
+/// `clock_probe_unsealed`, `non_finite`, ...: the names of `phone_sdk`'s counters); 0 for a reason never
+/// counted, -1 on error.
+///
+/// # Safety
+/// `sender` from [`rdzv_sender_start`], `reason` NUL-terminated.
+#[no_mangle]
+pub unsafe extern "C" fn rdzv_sender_rejection_count(sender: *mut RdzvSender, reason: *const c_char) -> i64 {
+    guarded(std::ptr::null_mut(), 0, -1, || {
+        let sender = sender.as_ref().ok_or("sender is NULL")?;
+        let reason = text(reason, "reason")?;
+        Ok(sender.0.rejections().get(reason).map_or(0, |&count| i64::try_from(count).unwrap_or(i64::MAX)))
     })
 }
 

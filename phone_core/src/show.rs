@@ -127,6 +127,15 @@ pub struct ShowPrompt {
 }
 
 impl ShowPrompt {
+    /// What the app tells the rider for this gesture (`phone_sdk.show.PROMPT_TEXT`, word for word).
+    pub fn text(&self) -> &'static str {
+        match self.gesture {
+            GestureKind::Shake => "Raise your phone and shake it to the beat",
+            // Raise: the only other gesture a prompt can carry (check_show_request).
+            _ => "Raise your phone and move it to the beat",
+        }
+    }
+
     /// The beats as UTC ns.
     pub fn beat_utc_ns(&self) -> Vec<i64> {
         self.beat_offsets_ms.iter().map(|&beat| self.start_utc_ns + i64::from(beat) * 1_000_000).collect()

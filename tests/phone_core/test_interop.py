@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from phone_sdk.consent import DeviceKey
+from phone_sdk.show import PROMPT_TEXT, Gesture
 from shared_proto.batch import ACCELERATION_SCALE_MPS2, BATCH_SAMPLES, ROTATION_RATE_SCALE_RADPS
 from shared_proto.booking import BookingKey, ticket_to_text
 from shared_proto.imu.pipeline import process_csv
@@ -112,9 +113,9 @@ def test_the_rust_phone_streams_to_the_python_vehicle_and_checks_its_results(pho
     assert matches[0]["decision"] == "DECISION_MATCH" and matches[0]["track_id"] == 3
     assert done["rejections"].get("match_bad_signature") == 1 and done["rejections"].get("match_unsealed") == 1
     assert done["clock_replies"] >= 1 and done["matches_delivered"] == 1
-    # The vehicle's show request is prompted: its rhythm, its sequence.
-    assert [(s["gesture"], s["beat_offsets_ms"], s["sequence"]) for s in shows] == [
-        ("GESTURE_KIND_RAISE", [0, 900, 2300], shown["sequences"][grant["grant_id"]])]
+    # The vehicle's show request is prompted: its rhythm, its sequence, the Python SDK's words for it.
+    assert [(s["gesture"], s["beat_offsets_ms"], s["sequence"], s["text"]) for s in shows] == [
+        ("GESTURE_KIND_RAISE", [0, 900, 2300], shown["sequences"][grant["grant_id"]], PROMPT_TEXT[Gesture.RAISE])]
     assert done["prompts_shown"] == 1
 
     # The vehicle holds exactly the offline series, quantised by the codec, later by whole grid periods.

@@ -121,6 +121,7 @@ fn show_event(prompt: &ShowPrompt) -> serde_json::Value {
     json!({
         "event": "show",
         "gesture": prompt.gesture.as_str_name(),
+        "text": prompt.text(),
         "beat_offsets_ms": prompt.beat_offsets_ms,
         "start_utc_ns": prompt.start_utc_ns,
         "deadline_utc_ns": prompt.deadline_utc_ns,

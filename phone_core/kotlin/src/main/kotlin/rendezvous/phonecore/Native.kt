@@ -12,7 +12,8 @@ internal interface NativeCore : Library {
 
     fun rdzv_sender_start(
         rideId: String, vehicleKey: String, rideKey: ByteArray, ticket: String, mode: String?, connect: String?,
-        listen: String?, validityMinutes: Double, onMatch: MatchCallback?, context: Pointer?, error: ByteArray, errorLen: Long,
+        listen: String?, validityMinutes: Double, onMatch: MatchCallback?, onShow: ShowCallback?, context: Pointer?,
+        error: ByteArray, errorLen: Long,
     ): Pointer?
 
     fun rdzv_sender_push_core_motion(
@@ -28,12 +29,18 @@ internal interface NativeCore : Library {
     fun rdzv_sender_wait_for_subscriber(sender: Pointer, timeoutS: Double): Int
     fun rdzv_sender_grant_id(sender: Pointer, out: ByteArray, outLen: Long): Int
     fun rdzv_sender_stats(sender: Pointer, out: RdzvStats): Int
+    fun rdzv_sender_rejection_count(sender: Pointer, reason: String): Long
     fun rdzv_sender_revoke(sender: Pointer, error: ByteArray, errorLen: Long): Int
     fun rdzv_sender_close(sender: Pointer, error: ByteArray, errorLen: Long): Int
 
     /** `void (*)(void *context, const RdzvMatch *match)`, called on a Zenoh thread. */
     fun interface MatchCallback : Callback {
         fun invoke(context: Pointer?, match: Pointer)
+    }
+
+    /** `void (*)(void *context, const RdzvShowPrompt *prompt)`, called on a Zenoh thread. */
+    fun interface ShowCallback : Callback {
+        fun invoke(context: Pointer?, prompt: Pointer)
     }
 
     companion object {
@@ -55,11 +62,38 @@ internal class RdzvMatch(pointer: Pointer) : Structure(pointer) {
     }
 }
 
-@Structure.FieldOrder("batchesSent", "payloadBytesSent", "clockReplies", "matchesDelivered", "matchesRefused")
+/** `RDZV_MAX_SHOW_BEATS`: the beats a show prompt can carry. */
+internal const val MAX_SHOW_BEATS = 8
+
+@Structure.FieldOrder(
+    "gesture", "text", "beatCount", "beatUtcNs", "startUtcNs", "deadlineUtcNs", "nonce", "sequence", "shownUtcNs",
+)
+internal class RdzvShowPrompt(pointer: Pointer) : Structure(pointer) {
+    @JvmField var gesture: Int = 0
+    @JvmField var text: String? = null
+    @JvmField var beatCount: Int = 0
+    @JvmField var beatUtcNs: LongArray = LongArray(MAX_SHOW_BEATS)
+    @JvmField var startUtcNs: Long = 0
+    @JvmField var deadlineUtcNs: Long = 0
+    @JvmField var nonce: ByteArray = ByteArray(16)
+    @JvmField var sequence: Long = 0
+    @JvmField var shownUtcNs: Long = 0
+
+    init {
+        read()
+    }
+}
+
+@Structure.FieldOrder(
+    "batchesSent", "payloadBytesSent", "clockReplies", "matchesDelivered", "matchesRefused", "promptsShown",
+    "showRequestsRefused",
+)
 internal class RdzvStats : Structure() {
     @JvmField var batchesSent: Long = 0
     @JvmField var payloadBytesSent: Long = 0
     @JvmField var clockReplies: Long = 0
     @JvmField var matchesDelivered: Long = 0
     @JvmField var matchesRefused: Long = 0
+    @JvmField var promptsShown: Long = 0
+    @JvmField var showRequestsRefused: Long = 0
 }

@@ -22,6 +22,43 @@ data class MatchNotice(
     val sequence: Long,
 )
 
+/** The motion the vehicle asks for on each beat (rendezvous.v1.GestureKind). */
+enum class Gesture { UNSPECIFIED, RAISE, SHAKE }
+
+/**
+ * The vehicle asks the rider to move the phone to a beat (it cannot tell a still rider from other still people):
+ * show [text], pulse haptics and the screen at each of [beatUtcNs] (the phone's UTC clock, ns). Verified by the
+ * core: signed by the granted vehicle, for this ride and grant, fresh, at most one per 10 s. [nonceHex] is the
+ * request's 16 fresh bytes, prompted once; [sequence] increases strictly per grant; times are UTC ns.
+ */
+data class ShowPrompt(
+    val text: String,
+    val gesture: Gesture,
+    val beatUtcNs: List<Long>,
+    val startUtcNs: Long,
+    val deadlineUtcNs: Long,
+    val nonceHex: String,
+    val sequence: Long,
+    val shownUtcNs: Long,
+)
+
+/** Hears the vehicle's show requests; called on a Zenoh thread (return quickly). */
+fun interface ShowListener {
+    fun onShow(prompt: ShowPrompt)
+}
+
+/** Why a show request was not prompted (`phone_sdk.show.ShowRejectReason`); [counter] is the core's counter name. */
+enum class ShowRejection(val counter: String) {
+    FORGED("show_forged"),
+    MALFORMED("show_malformed"),
+    OTHER_RIDE("show_other_ride"),
+    REPLAYED("show_replayed"),
+    STALE("show_stale"),
+    TOO_EARLY("show_too_early"),
+    TOO_FREQUENT("show_too_frequent"),
+    REVOKED("show_revoked"),
+}
+
 /** What the sender did so far. */
 data class SenderStats(
     val batchesSent: Long,
@@ -29,6 +66,8 @@ data class SenderStats(
     val clockReplies: Long,
     val matchesDelivered: Long,
     val matchesRefused: Long,
+    val promptsShown: Long,
+    val showRequestsRefused: Long,
 )
 
 /** The rider's Ed25519 ride key: a fresh one every ride; the booking signs a ticket for [publicText]. */
@@ -66,16 +105,35 @@ private const val ERROR_BYTES = 512L
 
 private fun ByteArray.cString(): String = String(this, 0, indexOf(0).let { if (it < 0) size else it }, Charsets.UTF_8)
 
+private fun showPrompt(raw: RdzvShowPrompt) = ShowPrompt(
+    raw.text.orEmpty(),
+    Gesture.entries.getOrElse(raw.gesture) { Gesture.UNSPECIFIED },
+    raw.beatUtcNs.take(raw.beatCount.coerceIn(0, MAX_SHOW_BEATS)),
+    raw.startUtcNs,
+    raw.deadlineUtcNs,
+    raw.nonce.joinToString("") { "%02x".format(it) },
+    raw.sequence,
+    raw.shownUtcNs,
+)
+
 /**
- * The rider's phone on Zenoh through the Rust phone core: `PhoneSender.start(options) { notice -> ... }.use { ... }`.
+ * The rider's phone on Zenoh through the Rust phone core:
+ * `PhoneSender.start(options, onShow = { prompt -> ... }) { notice -> ... }.use { ... }`.
  *
- * Push samples from one thread; `onMatch` runs on a Zenoh thread (return quickly).
+ * Push samples from one thread; `onMatch` and `onShow` run on a Zenoh thread (return quickly).
  */
-class PhoneSender private constructor(private var handle: Pointer?, private val callback: NativeCore.MatchCallback) : AutoCloseable {
+class PhoneSender private constructor(
+    private var handle: Pointer?,
+    private val matchCallback: NativeCore.MatchCallback,
+    private val showCallback: NativeCore.ShowCallback?,
+) : AutoCloseable {
     companion object {
-        /** Sign a grant valid from now and start streaming; [PhoneCoreException] if the core refuses. */
-        fun start(options: SenderOptions, onMatch: (MatchNotice) -> Unit): PhoneSender {
-            val callback = NativeCore.MatchCallback { _, pointer ->
+        /**
+         * Sign a grant valid from now and start streaming; [PhoneCoreException] if the core refuses. [onMatch] hears
+         * the vehicle's verified results, [onShow] (when given) its verified show requests.
+         */
+        fun start(options: SenderOptions, onShow: ShowListener? = null, onMatch: (MatchNotice) -> Unit): PhoneSender {
+            val matchCallback = NativeCore.MatchCallback { _, pointer ->
                 val raw = RdzvMatch(pointer)
                 onMatch(
                     MatchNotice(
@@ -84,13 +142,16 @@ class PhoneSender private constructor(private var handle: Pointer?, private val 
                     ),
                 )
             }
+            val showCallback = onShow?.let { listener ->
+                NativeCore.ShowCallback { _, pointer -> listener.onShow(showPrompt(RdzvShowPrompt(pointer))) }
+            }
             val error = ByteArray(ERROR_BYTES.toInt())
             val handle = NativeCore.library.rdzv_sender_start(
                 options.rideId, options.vehicleKey, options.rideKey.privateBytes, options.ticket, options.mode,
-                options.connect, options.listen, options.validityMinutes, callback, null, error, ERROR_BYTES,
+                options.connect, options.listen, options.validityMinutes, matchCallback, showCallback, null, error, ERROR_BYTES,
             ) ?: throw PhoneCoreException(error.cString())
-            // The callback object is kept by the sender: JNA must not let it be collected while Zenoh may call it.
-            return PhoneSender(handle, callback)
+            // The callback objects are kept by the sender: JNA must not let them be collected while Zenoh may call them.
+            return PhoneSender(handle, matchCallback, showCallback)
         }
     }
 
@@ -155,8 +216,22 @@ class PhoneSender private constructor(private var handle: Pointer?, private val 
         val raw = RdzvStats()
         check(NativeCore.library.rdzv_sender_stats(open(), raw) == 0)
         raw.read()
-        return SenderStats(raw.batchesSent, raw.payloadBytesSent, raw.clockReplies, raw.matchesDelivered, raw.matchesRefused)
+        return SenderStats(
+            raw.batchesSent, raw.payloadBytesSent, raw.clockReplies, raw.matchesDelivered, raw.matchesRefused, raw.promptsShown,
+            raw.showRequestsRefused,
+        )
     }
+
+    /** How many times the core refused something for [reason] (its counter name: `match_stale`, `non_finite`, ...). */
+    fun rejections(reason: String): Long {
+        val count = NativeCore.library.rdzv_sender_rejection_count(open(), reason)
+        check(count >= 0) { "the phone core could not count $reason" }
+        return count
+    }
+
+    /** The show requests refused so far, by reason (only the reasons counted at least once). */
+    fun showRejections(): Map<ShowRejection, Long> =
+        ShowRejection.entries.associateWith { rejections(it.counter) }.filterValues { it > 0 }
 
     /** Withdraw the grant: the vehicle deletes what it holds; nothing more is sent. */
     fun revoke() {
@@ -170,6 +245,7 @@ class PhoneSender private constructor(private var handle: Pointer?, private val 
         handle = null
         val error = ByteArray(ERROR_BYTES.toInt())
         checked(NativeCore.library.rdzv_sender_close(current, error, ERROR_BYTES), error)
-        java.lang.ref.Reference.reachabilityFence(callback)
+        java.lang.ref.Reference.reachabilityFence(matchCallback)
+        java.lang.ref.Reference.reachabilityFence(showCallback)
     }
 }

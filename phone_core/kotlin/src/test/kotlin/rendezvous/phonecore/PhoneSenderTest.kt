@@ -15,7 +15,8 @@ import org.junit.jupiter.api.assertThrows
 
 /**
  * The Kotlin binding against the Python vehicle (`tests/phone_core/vehicle.py`, a `vehicle_sdk.VehicleReceiver`):
- * a sender is created, pushes samples, and receives the vehicle's signed match result through its callback.
+ * a sender is created, pushes samples, and receives the vehicle's signed match result and show request through its
+ * callbacks; a second show request within 10 s is refused and counted.
  */
 class PhoneSenderTest {
     private val repo = File(System.getProperty("rendezvous.repo")).canonicalFile
@@ -64,7 +65,7 @@ class PhoneSenderTest {
     }
 
     @Test
-    fun `the sender streams to the Python vehicle and gets its signed match result`() {
+    fun `the sender streams to the Python vehicle and gets its signed match result and show request`() {
         val dir = Files.createTempDirectory("phone-core-kotlin").toFile()
         val vehicleKey = firstWordStarting(
             run("-m", "vehicle_sdk", "keygen", "--vehicle-id", vehicleId, "--out", "$dir/vehicle.key"), "rdzv-vehicle-v1:",
@@ -87,7 +88,13 @@ class PhoneSenderTest {
         try {
             val delivered = CountDownLatch(1)
             val notice = AtomicReference<MatchNotice>()
-            PhoneSender.start(SenderOptions(ride, vehicleKey, rideKey, ticket, connect = endpoint)) {
+            val shown = CountDownLatch(1)
+            val prompt = AtomicReference<ShowPrompt>()
+            val onShow = ShowListener {
+                prompt.set(it)
+                shown.countDown()
+            }
+            PhoneSender.start(SenderOptions(ride, vehicleKey, rideKey, ticket, connect = endpoint), onShow) {
                 notice.set(it)
                 delivered.countDown()
             }.use { sender ->
@@ -110,6 +117,27 @@ class PhoneSenderTest {
                 assertEquals(1L, stats.matchesDelivered)
                 // 300 samples in 40-sample batches (shared_proto.batch.BATCH_SAMPLES): 7 or 8, the last one still filling.
                 assertTrue(stats.batchesSent >= 6, "batches sent: ${stats.batchesSent}")
+
+                // The vehicle asks for a 3-beat raise (tests/phone_core/vehicle.py "show"); then again, too soon.
+                vehicleIn.write("show\n")
+                vehicleIn.flush()
+                val sequence = vehicleOut.waitForLine(20) { it.contains("\"shows\"") }
+                    .substringAfter("\"${sender.grantId}\": ").takeWhile { it.isDigit() }.toLong()
+                assertTrue(shown.await(20, TimeUnit.SECONDS), "the show listener was called")
+                val heard = prompt.get()
+                assertEquals("Raise your phone and move it to the beat", heard.text)
+                assertEquals(Gesture.RAISE, heard.gesture)
+                assertEquals(listOf(0L, 900_000_000L, 2_300_000_000L), heard.beatUtcNs.map { it - heard.startUtcNs })
+                assertEquals(sequence, heard.sequence)
+                assertEquals(32, heard.nonceHex.length)
+                assertTrue(heard.deadlineUtcNs > heard.beatUtcNs.last())
+                vehicleIn.write("show\n")
+                vehicleIn.flush()
+                vehicleOut.waitForLine(20) { it.contains("\"shows\"") }
+                val deadline = System.nanoTime() + TimeUnit.SECONDS.toNanos(10)
+                while (sender.stats().showRequestsRefused < 1 && System.nanoTime() < deadline) Thread.sleep(50)
+                assertEquals(mapOf(ShowRejection.TOO_FREQUENT to 1L), sender.showRejections())
+                assertEquals(1L, sender.stats().promptsShown)
             }
         } finally {
             runCatching {
