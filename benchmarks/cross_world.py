@@ -13,7 +13,7 @@ Each ``--world NAME=FOLDER`` is a simulated data set of one world (``python -m t
    already has ``best.pt`` is reused). A union of worlds is a folder of links with its own ``splits.json``.
 3. Scores on each world's test split: random guess, baselines 1–4, baseline 7 (the physics cue), and ours —
    ``in-world`` (the ``all`` model) and ``leave-one-world-out`` (the model that never saw that world) — each alone
-   and fused with the physics cue (``training.fusion``): at the fixed weight, and at the weight fitted on the
+   and fused with the physics cue (``vehicle_sdk.matching.fusion``, as the engine fuses): at the fixed weight, and at the weight fitted on the
    validation splits of the worlds that model was trained on.
 Everything is SIMULATED.
 """
@@ -33,10 +33,11 @@ from training.baselines.physics import PHYSICS_LABEL, physics_cue
 from training.commands import DataPaths, load_splits
 from training.dataset import SPLITS, scene_split
 from training.evaluation import random_guess, score
-from training.fusion import FUSED_LABEL, fit_weight, fuse
+from training.fusion import FUSED_LABEL, fit_weight
 from training.train import Checkpoint, torch_distances
 from training.windows import WindowSet
 from vehicle_sdk.evaluation import AccuracyTable, format_table
+from vehicle_sdk.matching.fusion import fuse
 
 
 def _run(command: list[str]) -> None:

@@ -25,10 +25,11 @@ from training.commands import DataPaths, load_splits
 from training.config import WindowConfig
 from training.ensemble import exported_distances
 from training.evaluation import random_guess, score
-from training.fusion import FUSED_LABEL, fuse
+from training.fusion import FUSED_LABEL
 from vehicle_sdk.encoders import PRECISIONS, read_card
 from vehicle_sdk.ensemble import ENSEMBLE_FORMAT, read_models_card
 from vehicle_sdk.evaluation import AccuracyTable
+from vehicle_sdk.matching.fusion import fuse
 
 from cross_world import finish_report, front_end, world_section  # benchmarks/, beside this file
 

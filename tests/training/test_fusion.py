@@ -1,40 +1,8 @@
-"""Our distances fused with the physics cue: no absolute distance counts, a clear lead counts more than a slight one."""
+"""The fusion weight, fitted on labelled windows of the worlds a model trained on."""
 
 import numpy as np
-import pytest
 
-from training.fusion import centred, fit_weight, fuse, pooled_spread
-
-
-def test_rows_are_centred_within_their_sample_and_scaled_over_the_set():
-    rows = centred([np.array([1.0, 3.0]), np.array([5.0, 5.0, 8.0])])
-    assert [row.mean() for row in rows] == pytest.approx([0.0, 0.0])
-    assert pooled_spread([np.array([-1.0, 1.0]), np.array([2.0, -2.0])]) == pytest.approx(np.sqrt(2.5))
-    assert pooled_spread([np.zeros(3), np.zeros(1)]) == 1.0
-
-
-def test_a_shift_of_any_sample_or_a_stretch_of_all_of_ours_changes_nothing():
-    ours = [np.array([0.9, 0.2, 0.5]), np.array([0.3, 0.1])]
-    cue = [np.array([0.1, 0.6, 0.4]), np.array([0.8, 0.2])]
-    moved = [5.0 + 40.0 * ours[0], -3.0 + 40.0 * ours[1]]
-    for a, b in zip(fuse(ours, cue), fuse(moved, cue)):
-        assert np.allclose(a, b)
-
-
-def test_the_firmer_lead_decides_also_between_two():
-    ours = [np.array([0.48, 0.52]), np.array([0.1, 0.9])]
-    cue = [np.array([0.9, 0.1]), np.array([0.6, 0.4])]
-    fused = fuse(ours, cue)
-    assert np.argmin(fused[0]) == 1  # ours barely leans to 0, the cue firmly to 1
-    assert np.argmin(fused[1]) == 0  # ours firmly to 0, the cue mildly to 1
-    assert [int(np.argmin(row)) for row in fuse(ours, cue, physics_weight=0.0)] == [0, 0]
-
-
-def test_mismatched_rows_are_refused():
-    with pytest.raises(ValueError, match="rows"):
-        fuse([np.zeros(2)], [])
-    with pytest.raises(ValueError, match="sample 0"):
-        fuse([np.zeros(2)], [np.zeros(3)])
+from training.fusion import fit_weight
 
 
 def test_the_weight_is_fitted_on_labelled_windows(synthetic_windows):

@@ -6,9 +6,9 @@ from training.baselines.handcrafted import (
     baseline_distances,
     cosine_distance,
     magnitude_histogram,
-    per_frame,
 )
 from training.evaluation import score
+from vehicle_sdk.matching.physics import per_frame
 
 
 def test_cosine_distance() -> None:
@@ -17,10 +17,7 @@ def test_cosine_distance() -> None:
     assert cosine_distance(np.zeros(2), np.ones(2)) == 1.0
 
 
-def test_per_frame_and_histogram() -> None:
-    np.testing.assert_allclose(per_frame(np.arange(6.0), 2), [1.0, 4.0])
-    with pytest.raises(ValueError):
-        per_frame(np.arange(7.0), 2)
+def test_histogram() -> None:
     histogram = magnitude_histogram(np.array([0.0, 1.0, 1.0]), bins=2)
     np.testing.assert_allclose(histogram, [1.0, 2.0])
     assert magnitude_histogram(np.zeros(4)).sum() == 0

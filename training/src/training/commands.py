@@ -14,6 +14,7 @@ from shared_proto.imu.filters import DEFAULT_CUTOFF_HZ
 from tqdm import tqdm
 from vehicle_sdk.encoders import read_card
 from vehicle_sdk.evaluation import AccuracyTable, format_table
+from vehicle_sdk.matching.fusion import fuse
 
 from training.augment import AugmentConfig
 from training.baselines import orientation_cnn
@@ -25,7 +26,7 @@ from training.dataset import SPLITS, compute_features, feature_cache_path, load_
 from training.ensemble import build_ensemble
 from training.evaluation import random_guess, score
 from training.export import export, git_commit
-from training.fusion import FUSED_LABEL, fuse
+from training.fusion import FUSED_LABEL
 from training.segments import SegmentCounts
 from training.train import Checkpoint, evaluate_torch, torch_distances, train
 from training.windows import WindowSet

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from vehicle_sdk.matching.physics import per_frame
 
 from training.windows import WindowSet
 
@@ -36,17 +37,6 @@ def cosine_distance(a: np.ndarray, b: np.ndarray) -> float:
     """1 − cos(angle) between vectors ``a`` [L] and ``b`` [L]; 1.0 when either is all zeros."""
     norm = float(np.linalg.norm(a) * np.linalg.norm(b))
     return 1.0 - float(np.dot(a, b)) / norm if norm > 0 else 1.0
-
-
-def per_frame(samples: np.ndarray, frames: int) -> np.ndarray:
-    """Mean of consecutive groups of ``samples`` [S, ...] so there is one row per frame: [frames, ...].
-
-    ``S`` must be a multiple of ``frames`` (the IMU window is 3 T samples for T frames).
-    """
-    per = samples.shape[0] // frames
-    if per * frames != samples.shape[0]:
-        raise ValueError(f"{samples.shape[0]} samples do not divide into {frames} frames")
-    return samples.reshape(frames, per, *samples.shape[1:]).mean(axis=1)
 
 
 def imu_velocity_magnitude(acceleration_mps2: np.ndarray, sample_period_s: float) -> np.ndarray:

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 from vehicle_sdk.evaluation import AccuracyTable, format_table
+from vehicle_sdk.matching.physics import per_frame
 
-from training.baselines.handcrafted import METHODS, cosine_distance, per_frame
+from training.baselines.handcrafted import METHODS, cosine_distance
 from training.dataset import feature_cache_path, load_split, scene_split
 from training.evaluation import BUCKETS, random_guess, score
 from training.sim.figures import table_png
