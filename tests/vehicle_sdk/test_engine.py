@@ -1,8 +1,11 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from vehicle_sdk.encoders import Encoders, read_card
 from vehicle_sdk.engine import (
+    Calibration,
     EngineOptions,
     MatchEngine,
     read_calibration,
@@ -12,6 +15,7 @@ from vehicle_sdk.engine import (
 from vehicle_sdk.features import PerceptionLogBuilder, TrackWindow, box_at
 from vehicle_sdk.imu_window import ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions
+from vehicle_sdk.matching.fusion import FusionOptions
 from vehicle_sdk.window import WindowSpec
 
 
@@ -104,7 +108,20 @@ def test_calibration_round_trips_beside_the_card(tmp_path):
     assert read_calibration(tmp_path) is None
     evidence = EvidenceOptions(margin_temperature=0.3, absent_distance=0.7)
     write_calibration(tmp_path, evidence, {"windows": 3})
-    assert read_calibration(tmp_path) == evidence
+    assert read_calibration(tmp_path) == Calibration(evidence)
+    fusion = FusionOptions(learned_level=0.9, learned_spread=0.4, physics_level=0.8, physics_spread=0.1,
+                           prior_distances=200)
+    write_calibration(tmp_path, evidence, {"windows": 3}, fusion)
+    assert read_calibration(tmp_path) == Calibration(evidence, fusion)
+
+
+def test_a_version_2_calibration_reads_as_no_fusion_and_an_unknown_rule_is_ignored(tmp_path):
+    path = tmp_path / "matching.json"
+    path.write_text('{"format": "rendezvous-matching/2", "evidence": {"match_probability": 0.7}}')
+    assert read_calibration(tmp_path) == Calibration(EvidenceOptions(match_probability=0.7))
+    path.write_text('{"format": "rendezvous-matching/3", "evidence": {}, "fusion": {"rule": "other/9"}}')
+    with pytest.warns(UserWarning, match="does not compute"):
+        assert read_calibration(tmp_path) is None
 
 
 def test_options_come_from_the_card_and_the_calibration_beside_it(tiny_models):
@@ -191,7 +208,7 @@ def test_a_calibration_fitted_for_other_files_is_ignored(tiny_models):
     with pytest.warns(UserWarning, match="other encoder files"):
         assert read_calibration(tiny_models, card) is None
     write_calibration(tiny_models, EvidenceOptions(margin_temperature=0.5), {"model_files_sha256": card["files"]["sha256"]})
-    assert read_calibration(tiny_models, card).margin_temperature == 0.5
+    assert read_calibration(tiny_models, card).evidence.margin_temperature == 0.5
 
 
 def test_a_calibration_of_another_evidence_model_is_ignored_and_a_foreign_file_refused(tiny_models):
@@ -222,3 +239,44 @@ def test_a_window_embeds_its_tracks_once_for_every_phone(tiny_models):
     for device in ("a", "b"):
         alone = MatchEngine(encoders, OPTIONS).decide(device, 0, tracks, imu[device]).result.distances
         assert decided[device].result.distances == pytest.approx(alone, rel=1e-6)
+
+
+def _bouncing_imu_and_tracks(carrier: int, others: tuple[int, ...]):
+    """An IMU window [450, 6] bouncing at 1.9 Hz, the carrier's track bouncing with it, the others at 1.4 Hz."""
+    t_imu, t_vis = np.arange(450) / 90.0, np.arange(150) / 30.0
+    samples = np.zeros((450, 6), np.float32)
+    samples[:, 1] = 2.0 * np.sin(2 * np.pi * 1.9 * t_imu)
+
+    def track(track_id, hz):
+        v = np.zeros((2, 150, 2), np.float32)
+        v[:, :, 1] = -3.0 * np.cos(2 * np.pi * hz * t_vis)
+        return TrackWindow(0, track_id, v, np.full((150, 2), 100.0, np.float32), np.zeros((150, 4), np.float32),
+                           np.ones(150, bool), np.arange(2))
+
+    tracks = [track(carrier, 1.9)] + [track(i, 1.4) for i in others]
+    return ImuWindow(np.arange(450, dtype=np.int64), samples, np.zeros(450, bool)), tracks
+
+
+def test_a_fusing_engine_lets_the_physics_cue_outvote_a_slight_learned_lead():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.50, 2: 0.52}  # the encoders lean slightly to 1; the phone bounces with 2
+    imu, tracks = _bouncing_imu_and_tracks(carrier=2, others=(1,))
+    alone = MatchEngine(encoders, OPTIONS).decide("rider", 0, tracks, imu).result
+    fused = MatchEngine(encoders, replace(OPTIONS, fusion=FusionOptions())).decide("rider", 0, tracks, imu).result
+    assert alone.track_id == 1 and not alone.learned_distances
+    assert fused.track_id == 2
+    assert fused.learned_distances == encoders.table and set(fused.physics_distances) == {1, 2}
+    assert fused.physics_distances[2] < fused.physics_distances[1]
+
+
+def test_replay_fuses_stored_parts_again_and_leaves_unfused_lines_as_they_were():
+    encoders = TableEncoders()
+    encoders.table = {1: 0.50, 2: 0.52}
+    imu, tracks = _bouncing_imu_and_tracks(carrier=2, others=(1,))
+    engine = MatchEngine(encoders, replace(OPTIONS, fusion=FusionOptions()))
+    stored = [engine.decide("rider", 20 * w, tracks, imu).result for w in range(3)]
+    learned_only = replay(stored, OPTIONS.evidence, fusion=FusionOptions(physics_weight=0.0))
+    assert [r.track_id for r in learned_only] == [1, 1, 1]
+    assert [r.track_id for r in replay(stored, OPTIONS.evidence, fusion=FusionOptions())] == [2, 2, 2]
+    plain = [MatchEngine(encoders, OPTIONS).decide("rider", 0, tracks, imu).result]
+    assert replay(plain, OPTIONS.evidence, fusion=FusionOptions())[0].distances == plain[0].distances

@@ -45,6 +45,27 @@ def test_locate_with_recorded_detections_then_evaluate_and_calibrate(scene, tiny
     assert read_calibration(tiny_models) is not None
 
 
+def test_a_calibration_on_fused_results_makes_locate_fuse_by_default(scene, tiny_models, tmp_path, capsys):
+    models = tmp_path / "fusing-models"
+    shutil.copytree(tiny_models, models)
+    out = scene / "fused.jsonl"
+    assert main(["locate", str(scene), "--models", str(models), "--out", str(out), "--quiet", "--fusion", "physics"]) == 0
+    fused = read_results(out)
+    assert any(r.learned_distances for r in fused)
+    assert all(set(r.learned_distances) == set(r.physics_distances) == set(r.distances) for r in fused if r.learned_distances)
+    capsys.readouterr()
+    assert main(["evaluate", str(scene), "--results", out.name, "--json", "--fit-calibration", str(models)]) == 0
+    calibration = read_calibration(models)
+    assert calibration.fusion is not None and calibration.fusion.prior_distances > 0
+    assert json.loads(capsys.readouterr().out)["calibration"]["fusion"]["learned_spread"] > 0
+    again = tmp_path / "again.jsonl"
+    assert main(["locate", str(scene), "--models", str(models), "--out", str(again), "--quiet"]) == 0
+    assert any(r.learned_distances for r in read_results(again))
+    alone = tmp_path / "alone.jsonl"
+    assert main(["locate", str(scene), "--models", str(models), "--out", str(alone), "--quiet", "--fusion", "none"]) == 0
+    assert not any(r.learned_distances for r in read_results(alone))
+
+
 def test_locate_without_detections_runs_the_sdks_own_front_end(scene, tiny_models, tmp_path):
     bare = tmp_path / "bare"
     shutil.copytree(scene, bare, ignore=shutil.ignore_patterns("detections.txt", "keypoints.csv", "results.jsonl"))

@@ -28,6 +28,18 @@ def test_lines_round_trip_in_the_design_format(tmp_path) -> None:
     assert read_results(path) == results
 
 
+def test_a_fused_line_keeps_both_methods_distances(tmp_path) -> None:
+    path = tmp_path / "results.jsonl"
+    fused = _result(distances={3: 1.5, 5: 4.0}, learned_distances={3: 0.2, 5: 1.1}, physics_distances={3: 0.3, 5: 0.9})
+    write_results(path, [fused])
+    line = json.loads(path.read_text())
+    assert line["learned_distances"] == {"3": 0.2, "5": 1.1} and line["physics_distances"] == {"3": 0.3, "5": 0.9}
+    assert read_results(path) == [fused]
+    del line["physics_distances"]
+    with pytest.raises(ResultsFormatError, match="same tracks"):
+        WindowResult.from_json(line)
+
+
 def test_lines_without_overlaps_read_as_none(tmp_path) -> None:
     document = _result().to_json()
     del document["overlap_iou"]

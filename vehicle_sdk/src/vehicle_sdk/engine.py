@@ -7,12 +7,13 @@ overlapping windows and says ``match``, ``uncertain`` or ``not_visible`` (the op
 rider may be out of view, so no pick is forced). A phone that barely moved gets
 ``insufficient_motion`` by the one motion rule of ``shared_proto.imu.motion``; a still one among several
 candidates adds no evidence and is not named MATCH (the still-phone rule of
-:mod:`vehicle_sdk.matching.evidence`).
+:mod:`vehicle_sdk.matching.evidence`). Where the calibration says so, the encoders' distances are fused with the
+physics cue first (:mod:`vehicle_sdk.matching.fusion`) and the evidence reads the fusion.
 
 The engine is pure over arrays (features, IMU windows, encoders); the offline command and the live
 loop feed it (:mod:`vehicle_sdk.locate`, :mod:`vehicle_sdk.live`).
 
-The evidence's parameters and the match threshold are fitted on validation sequences
+The evidence's parameters, the match threshold and the fusion's prior spreads are fitted on validation sequences
 (:func:`vehicle_sdk.matching.calibration.fit_evidence`) and stored as ``matching.json`` beside the model card.
 """
 
@@ -32,11 +33,23 @@ from vehicle_sdk.ensemble import EncoderEnsemble
 from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow, WindowStep, window_step
 from vehicle_sdk.imu_window import ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence, WindowVerdict
+from vehicle_sdk.matching.fusion import FUSION_RULE, FusionOptions, OnlineFusion
+from vehicle_sdk.matching.physics import track_physics_distances
 from vehicle_sdk.results_file import WindowResult
 from vehicle_sdk.window import WindowSpec
 
 CALIBRATION_NAME = "matching.json"
-CALIBRATION_FORMAT = "rendezvous-matching/2"
+CALIBRATION_FORMAT = "rendezvous-matching/3"
+# Version 2 is version 3 without a fusion: read as the encoders' distances alone.
+READABLE_CALIBRATION_FORMATS = ("rendezvous-matching/2", CALIBRATION_FORMAT)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What ``matching.json`` holds: the evidence's options, and the fusion they were fitted on (None: none)."""
+
+    evidence: EvidenceOptions
+    fusion: FusionOptions | None = None
 
 
 @dataclass(frozen=True)
@@ -47,16 +60,20 @@ class EngineOptions:
         window: the card's window (length, stride, candidates' sightings, IMU coverage, motion threshold).
         evidence: the sequential open-set decision's parameters.
         calibrated: whether ``evidence`` was fitted on validation data (else defaults).
+        fusion: how the physics cue is fused with the encoders' distances, None for the encoders alone.
     """
 
     window: WindowSpec = field(default_factory=WindowSpec)
     evidence: EvidenceOptions = field(default_factory=EvidenceOptions)
     calibrated: bool = False
+    fusion: FusionOptions | None = None
 
     @classmethod
-    def from_card(cls, card: dict, evidence: EvidenceOptions | None = None) -> EngineOptions:
-        return cls(window=WindowSpec.from_card(card), evidence=evidence or EvidenceOptions(),
-                   calibrated=evidence is not None)
+    def from_card(cls, card: dict, calibration: Calibration | None = None) -> EngineOptions:
+        if calibration is None:
+            return cls(window=WindowSpec.from_card(card))
+        return cls(window=WindowSpec.from_card(card), evidence=calibration.evidence, calibrated=True,
+                   fusion=calibration.fusion)
 
     @classmethod
     def for_models(cls, encoders: Encoders | EncoderEnsemble) -> EngineOptions:
@@ -67,19 +84,19 @@ class EngineOptions:
         return FeatureOptions.for_window(self.window)
 
 
-def read_calibration(folder: str | Path, card: dict | None = None) -> EvidenceOptions | None:
-    """The :class:`EvidenceOptions` in ``folder/matching.json``, or None when there is none.
+def read_calibration(folder: str | Path, card: dict | None = None) -> Calibration | None:
+    """The :class:`Calibration` in ``folder/matching.json``, or None when there is none.
 
     With ``card``, a calibration fitted for other encoder files (another export) is ignored with a
     warning: its distances meant something else. So is one of another ``rendezvous-matching`` version
-    (another evidence model); anything else raises ValueError.
+    (another evidence model) or with a fusion rule this runtime does not compute; anything else raises ValueError.
     """
     path = Path(folder) / CALIBRATION_NAME
     if not path.is_file():
         return None
     document = json.loads(path.read_text())
     found = str(document.get("format", ""))
-    if found != CALIBRATION_FORMAT:
+    if found not in READABLE_CALIBRATION_FORMATS:
         if found.startswith("rendezvous-matching/"):
             warnings.warn(f"{path} is {found}, fitted for another evidence model; using default, uncalibrated "
                           "options (refit it with `vehicle_sdk evaluate --fit-calibration`)", stacklevel=2)
@@ -89,14 +106,22 @@ def read_calibration(folder: str | Path, card: dict | None = None) -> EvidenceOp
     if card is not None and fitted_for is not None and fitted_for != card["files"].get("sha256"):
         warnings.warn(f"{path} was fitted for other encoder files; using default, uncalibrated options", stacklevel=2)
         return None
-    return EvidenceOptions(**document["evidence"])
+    fusion = document.get("fusion")
+    if fusion is not None and fusion.get("rule") != FUSION_RULE:
+        warnings.warn(f"{path} fuses by {fusion.get('rule')!r}, which this runtime does not compute; using default, "
+                      "uncalibrated options", stacklevel=2)
+        return None
+    return Calibration(EvidenceOptions(**document["evidence"]),
+                       None if fusion is None else FusionOptions(**{k: v for k, v in fusion.items() if k != "rule"}))
 
 
-def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mapping[str, object]) -> Path:
-    """Write ``matching.json`` (the fitted options and how they were fitted) into ``folder``."""
+def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mapping[str, object],
+                      fusion: FusionOptions | None = None) -> Path:
+    """Write ``matching.json`` (the fitted options, the fusion they were fitted on, how) into ``folder``."""
     path = Path(folder) / CALIBRATION_NAME
     document = {"format": CALIBRATION_FORMAT, "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                "evidence": asdict(evidence), **meta}
+                "evidence": asdict(evidence),
+                "fusion": None if fusion is None else {"rule": FUSION_RULE, **asdict(fusion)}, **meta}
     path.write_text(json.dumps(document, indent=2) + "\n")
     return path
 
@@ -123,6 +148,8 @@ class MatchEngine:
         self.options = options
         self.imu_samples = encoders.imu_samples if encoders is not None else options.window.imu_samples
         self._evidence: dict[str, SequentialEvidence] = {}
+        # One pooled spread per engine: a camera's world sets the learned distances' scale for all its phones.
+        self._fusion = OnlineFusion(options.fusion) if options.fusion is not None else None
 
     def forget(self, device: str) -> None:
         """Drop what was derived from a phone's IMU (its grant was revoked, expired or deleted)."""
@@ -185,18 +212,25 @@ class MatchEngine:
         # superpixels; Encoders.distances (each member's, for an ensemble) skips the others.
         if distances is None:
             distances = self.encoders.distances(imu.samples, tracks)
+        parts: tuple[Mapping[int, float], Mapping[int, float]] | None = None
+        if self._fusion is not None:
+            physics = track_physics_distances(imu.samples, [t for t in tracks if t.track_id in distances],
+                                              self.options.window.fps)
+            parts = (distances, physics)
+            distances = self._fusion.fuse(distances, physics)
         std_mps2 = acceleration_magnitude_std(imu.samples[:, :3])
         moving = is_sufficient_motion(std_mps2, self.options.window.low_motion_std_mps2)
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
         candidate_overlaps = {t: float((overlaps or {}).get(t, 0.0)) for t in distances}
         return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes, candidate_overlaps,
-                        std_mps2)
+                        std_mps2, parts)
 
 
 def _decided(evidence: SequentialEvidence, device: str, start_frame: int, end_frame: int,
              distances: Mapping[int, float], moving: bool,
              boxes: Mapping[int, tuple[float, float, float, float] | None], overlaps: Mapping[int, float],
-             acceleration_std_mps2: float | None) -> Decided:
+             acceleration_std_mps2: float | None,
+             parts: tuple[Mapping[int, float], Mapping[int, float]] | None = None) -> Decided:
     verdict = evidence.update(distances, sufficient_motion=moving, overlaps=overlaps,
                               acceleration_std_mps2=acceleration_std_mps2)
     nearest = min(distances, key=distances.__getitem__) if distances else None
@@ -204,15 +238,20 @@ def _decided(evidence: SequentialEvidence, device: str, start_frame: int, end_fr
     # when the evidence has picked one it is the evidence's pick, which the confidence belongs to.
     track = verdict.track_id if verdict.decision is Decision.MATCH else nearest
     confidence = verdict.posteriors.get(track, 0.0) if track is not None else 0.0
+    learned, physics = parts if parts is not None else ({}, {})
     result = WindowResult(device, start_frame, end_frame, verdict.decision, track,
                           boxes.get(track) if track is not None else None, float(confidence), dict(distances),
-                          dict(overlaps), acceleration_std_mps2)
+                          dict(overlaps), acceleration_std_mps2, dict(learned), dict(physics))
     return Decided(result, verdict)
 
 
 def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
-           drop_tracks: Mapping[str, Sequence[int]] | None = None) -> list[WindowResult]:
+           drop_tracks: Mapping[str, Sequence[int]] | None = None,
+           fusion: FusionOptions | None = None) -> list[WindowResult]:
     """Decide stored results again from their distances with other evidence options (pure, no encoders).
+
+    With ``fusion``, lines that carry both methods' distances are fused again under it (one pooled spread over
+    the whole replay, in time order, as in an engine) and decided on that; lines without them keep ``distances``.
 
     Each device's windows are replayed in time order with fresh evidence, as the engine would have
     decided them; ``insufficient_motion`` windows stay so. ``drop_tracks`` (device → track ids) removes
@@ -223,6 +262,7 @@ def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
     one box per window).
     """
     states: dict[str, SequentialEvidence] = {}
+    fusing = OnlineFusion(fusion) if fusion is not None else None
     out = []
     for result in sorted(results, key=lambda r: (r.window_start_frame, r.device)):
         dropped = set((drop_tracks or {}).get(result.device, ()))
@@ -230,10 +270,15 @@ def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
         if not result.distances and result.decision is Decision.UNCERTAIN:
             out.append(result)
             continue
+        parts = None
+        if fusing is not None and result.learned_distances:
+            parts = ({t: d for t, d in result.learned_distances.items() if t not in dropped},
+                     {t: d for t, d in result.physics_distances.items() if t not in dropped})
+            distances = fusing.fuse(*parts)
         state = states.setdefault(result.device, SequentialEvidence(evidence))
         moving = result.decision is not Decision.INSUFFICIENT_MOTION
         boxes = {result.track_id: result.box_px} if result.track_id is not None else {}
         overlaps = {t: v for t, v in result.overlaps.items() if t in distances}
         out.append(_decided(state, result.device, result.window_start_frame, result.window_end_frame,
-                            distances, moving, boxes, overlaps, result.acceleration_std_mps2).result)
+                            distances, moving, boxes, overlaps, result.acceleration_std_mps2, parts).result)
     return out

@@ -5,7 +5,9 @@ candidates, coverage and accuracy of ``match`` decisions, the false-match rate i
 carrier is out of view; beside them the calibration of confidences (expected calibration error) and the
 time from the carrier's first sighting to the first correct ``match``. With ``--fit-calibration DIR`` the
 folders are validation data: the evidence's parameters and the match threshold are fitted on their distances and written to
-``DIR/matching.json`` (beside the model card), where ``locate`` and ``run`` read them.
+``DIR/matching.json`` (beside the model card), where ``locate`` and ``run`` read them. Where the results carry both
+methods' distances (``locate --fusion physics``), the fusion's prior spreads are those pooled over the folders, the
+distances are fused again under them (:func:`vehicle_sdk.engine.replay`), and the evidence is fitted on the fusion.
 """
 
 from __future__ import annotations
@@ -19,17 +21,34 @@ from typing import Iterable, Sequence
 
 from vehicle_sdk.encoders import ModelCardError, ModelsMissingError
 from vehicle_sdk.ensemble import read_models_card
-from vehicle_sdk.engine import write_calibration
+from vehicle_sdk.engine import replay, write_calibration
 from vehicle_sdk.evaluation import Score, format_table, score
 from vehicle_sdk.features import read_feature_cache, read_feature_cache_meta
-from vehicle_sdk.matching import Decision
+from vehicle_sdk.matching import Decision, EvidenceOptions
 from vehicle_sdk.matching.calibration import LabelledWindow, expected_calibration_error, fit_evidence, reliability
+from vehicle_sdk.matching.fusion import PHYSICS_WEIGHT, FusionOptions, pooled_scale
 from vehicle_sdk.results_file import ResultsFormatError, WindowResult, read_results
 from vehicle_sdk.track_truth import names_identity_boxes, read_carriers, tracked_carriers
 
 
 # The carrier's "track id" in a window it is not in: no candidate has it.
 NOT_IN_VIEW = -1
+
+# How many centred distances the fitted spreads count as in a vehicle's pooled spread: about 50 windows of four
+# candidates, so a new world's own distances take over within a minute or two of one phone.
+PRIOR_DISTANCES = 200
+
+
+def fitted_fusion(results: Sequence[WindowResult], physics_weight: float = PHYSICS_WEIGHT) -> FusionOptions | None:
+    """The fusion with each method's level and spread pooled over ``results``' lines that carry both (None: none
+    does)."""
+    fused = [r for r in results if r.learned_distances]
+    if not fused:
+        return None
+    tracks = [sorted(r.learned_distances) for r in fused]
+    learned = pooled_scale([[r.learned_distances[t] for t in ids] for r, ids in zip(fused, tracks)])
+    physics = pooled_scale([[r.physics_distances[t] for t in ids] for r, ids in zip(fused, tracks)])
+    return FusionOptions(physics_weight, learned.level, learned.spread, physics.level, physics.spread, PRIOR_DISTANCES)
 
 
 @dataclass(frozen=True)
@@ -142,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
     sequences: list[list[LabelledWindow]] = []
     first_match: dict[str, float | None] = {}
     skipped: list[str] = []
+    read: list[tuple[list[WindowResult], Truth]] = []
     for folder in args.folders:
         try:
             results = read_results(folder / args.results)
@@ -159,7 +179,10 @@ def run(args: argparse.Namespace) -> int:
                     and result.decision is not Decision.INSUFFICIENT_MOTION):
                 confidences.append(result.confidence)
                 correct.append(result.track_id == carrier)
-        sequences += labelled_sequences(results, truth)
+        read.append((results, truth))
+    fusion = fitted_fusion([r for results, _ in read for r in results]) if args.fit_calibration else None
+    for results, truth in read:
+        sequences += labelled_sequences(replay(results, EvidenceOptions(), fusion=fusion) if fusion else results, truth)
     for line in skipped:
         print(f"evaluate: skipped {line}", file=sys.stderr)
     table = reliability(confidences, correct) if confidences else []
@@ -180,8 +203,9 @@ def run(args: argparse.Namespace) -> int:
         except (ModelsMissingError, ModelCardError):
             print(f"evaluate: no valid model card in {args.fit_calibration}: the calibration is not tied to encoder "
                   "files", file=sys.stderr)
-        path = write_calibration(args.fit_calibration, evidence, meta)
-        summary["calibration"] = {"path": str(path), **asdict(evidence), "windows": windows}
+        path = write_calibration(args.fit_calibration, evidence, meta, fusion)
+        summary["calibration"] = {"path": str(path), **asdict(evidence), "windows": windows,
+                                  "fusion": None if fusion is None else asdict(fusion)}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

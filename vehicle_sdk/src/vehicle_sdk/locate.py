@@ -43,6 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--features", type=Path, default=None,
                         help="use this feature cache (python -m vehicle_sdk features) instead of running the front end")
     add_model_arguments(parser)
+    parser.add_argument("--fusion", choices=["calibrated", "physics", "none"], default="calibrated",
+                        help="calibrated: fuse the physics cue when matching.json says so (default); physics: fuse "
+                             "(what a first calibration run needs); none: the encoders' distances alone")
     add_front_end_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
@@ -110,6 +113,9 @@ def _answer(request: RecordedShowRequest, phone: UniformImuSeries | None, log: P
                      [track.track_id for track in step.tracks])
 
 
+_FUSION_CHOICES = {"calibrated": None, "physics": True, "none": False}
+
+
 def run(args: argparse.Namespace) -> int:
     """A thin wrapper over an OFFLINE :class:`~vehicle_sdk.vehicle.Vehicle`."""
     from vehicle_sdk.perception.config import FrontEndConfig
@@ -118,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         vehicle = Vehicle.create_from_options(VehicleOptions(models=args.models, precision=args.precision,
                                                              running_mode=RunningMode.OFFLINE,
-                                                             front_end=FrontEndConfig.from_args(args)))
+                                                             front_end=FrontEndConfig.from_args(args),
+                                                             physics_fusion=_FUSION_CHOICES[args.fusion]))
         recording = Recording.open(args.recording)
         log = read_feature_cache(args.features).log if args.features else vehicle.perceive(recording, not args.quiet)
     except (ModelsMissingError, ModelCardError, RecordingError, FrameSourceError, ValueError) as error:

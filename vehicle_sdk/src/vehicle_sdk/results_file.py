@@ -35,6 +35,10 @@ class WindowResult:
         acceleration_std_mps2: the phone's std of |a| over the window (m/s²), what the still-phone
             rule of :mod:`vehicle_sdk.matching.evidence` reads (an addition to the design notes' keys;
             ``None`` where no IMU was held, and lines without it read as not known).
+        learned_distances: where the engine fused the physics cue (:mod:`vehicle_sdk.matching.fusion`), the
+            encoders' distance of every candidate, and ``physics_distances`` the cue's; ``distances`` is then their
+            fusion, what the decision read. Both empty otherwise (additions to the design notes' keys, written only
+            when fused, so that calibration can refit the fusion and replay it).
     """
 
     device: str
@@ -47,10 +51,12 @@ class WindowResult:
     distances: Mapping[int, float] = field(default_factory=dict)
     overlaps: Mapping[int, float] = field(default_factory=dict)
     acceleration_std_mps2: float | None = None
+    learned_distances: Mapping[int, float] = field(default_factory=dict)
+    physics_distances: Mapping[int, float] = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """The line's JSON object, keys as docs/contracts.md names them."""
-        return {
+        line = {
             "device": self.device,
             "window_start_frame": self.window_start_frame,
             "window_end_frame": self.window_end_frame,
@@ -62,6 +68,10 @@ class WindowResult:
             "overlap_iou": {str(track): overlap for track, overlap in self.overlaps.items()},
             "acceleration_std_mps2": self.acceleration_std_mps2,
         }
+        if self.learned_distances or self.physics_distances:
+            line["learned_distances"] = {str(track): d for track, d in self.learned_distances.items()}
+            line["physics_distances"] = {str(track): d for track, d in self.physics_distances.items()}
+        return line
 
     @classmethod
     def from_json(cls, document: Mapping) -> "WindowResult":
@@ -79,6 +89,8 @@ class WindowResult:
                 distances={int(track): float(d) for track, d in document["distances"].items()},
                 overlaps={int(track): float(v) for track, v in document.get("overlap_iou", {}).items()},
                 acceleration_std_mps2=_optional_float(document.get("acceleration_std_mps2")),
+                learned_distances={int(track): float(d) for track, d in document.get("learned_distances", {}).items()},
+                physics_distances={int(track): float(d) for track, d in document.get("physics_distances", {}).items()},
             )
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise ResultsFormatError(f"not a results line: {error!r}") from error
@@ -89,6 +101,8 @@ class WindowResult:
         if result.acceleration_std_mps2 is not None and not (math.isfinite(result.acceleration_std_mps2)
                                                              and result.acceleration_std_mps2 >= 0):
             raise ResultsFormatError("acceleration_std_mps2 must be finite and >= 0")
+        if set(result.learned_distances) != set(result.physics_distances):
+            raise ResultsFormatError("learned_distances and physics_distances must name the same tracks")
         return result
 
 

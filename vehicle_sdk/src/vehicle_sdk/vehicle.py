@@ -31,10 +31,11 @@ import numpy as np
 from shared_proto.grant_id import GrantId
 
 from vehicle_sdk.encoders import Encoders, ModelsMissingError
-from vehicle_sdk.engine import MatchEngine
+from vehicle_sdk.engine import EngineOptions, MatchEngine
 from vehicle_sdk.ensemble import EncoderEnsemble, load_models
 from vehicle_sdk.features import PerceptionLog, read_feature_cache
 from vehicle_sdk.live import LiveDecision, LiveMatcher, device_name
+from vehicle_sdk.matching.fusion import FusionOptions
 from vehicle_sdk.perception.config import FrontEndConfig, create_front_end
 from vehicle_sdk.perception.pipeline import FrameResult, FrontEnd
 from vehicle_sdk.perception.recording import Recording
@@ -93,6 +94,9 @@ class VehicleOptions:
             each decision says whether it asked, and how well the phone followed); None: never ask.
         on_rides: called with what a poll of ``rides_file`` changed (``removed``: the rides it unfollowed), on the
             thread polling.
+        physics_fusion: None: fuse the physics cue with the encoders' distances when ``matching.json`` says so
+            (:mod:`vehicle_sdk.matching.fusion`); True: fuse (with the calibration's spreads if it has a fusion, else
+            none: what a first calibration run needs); False: the encoders alone.
     """
 
     models: Path | None = None
@@ -118,6 +122,7 @@ class VehicleOptions:
     on_decision: DecisionCallback | None = None
     on_deleted: DeletedCallback | None = None
     on_rides: RidesCallback | None = None
+    physics_fusion: bool | None = None
 
     def __post_init__(self) -> None:
         mode = RunningMode(self.running_mode)
@@ -170,7 +175,7 @@ class Vehicle:
             if not options.allow_missing_models:
                 raise
             self.encoders = None
-        self.engine = MatchEngine(self.encoders)
+        self.engine = MatchEngine(self.encoders, self._engine_options(options.physics_fusion))
         if not live:
             return
         if options.rides_file is not None:
@@ -346,9 +351,20 @@ class Vehicle:
     # Both
 
     def describe_models(self) -> str:
-        """What was loaded, in words."""
-        return self.encoders.describe() if self.encoders is not None else \
-            "none: no exported encoders, every window is uncertain"
+        """What was loaded, in words (and whether the physics cue is fused with it)."""
+        if self.encoders is None:
+            return "none: no exported encoders, every window is uncertain"
+        fused = ", fused with the physics cue" if self.engine.options.fusion is not None else ""
+        return self.encoders.describe() + fused
+
+    def _engine_options(self, physics_fusion: bool | None) -> EngineOptions | None:
+        """The engine's options for ``VehicleOptions.physics_fusion`` (None: as the models folder says)."""
+        if self.encoders is None or physics_fusion is None:
+            return None
+        options = EngineOptions.for_models(self.encoders)
+        if not physics_fusion:
+            return replace(options, fusion=None)
+        return options if options.fusion is not None else replace(options, fusion=FusionOptions())
 
     @property
     def calibrated(self) -> bool:
