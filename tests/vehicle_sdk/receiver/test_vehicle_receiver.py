@@ -227,8 +227,8 @@ def test_liveliness_and_revocation(phone_and_receiver, net):
     assert net.wait_until(lambda: not receiver.phone_present(RIDE, grant.grant_id), DEADLINE_S)
     phone.token = phone.session.liveliness().declare_token(phone_alive_key(RIDE, grant.grant_id))
     assert net.wait_until(lambda: receiver.phone_present(RIDE, grant.grant_id), DEADLINE_S)
-    own = [present for grant_hex, present in presence if grant_hex == grant.hex]
-    assert own[-3:] == [True, False, True]
+    # The presence callback runs on the receiver's thread after the state it reports: wait for it too.
+    assert net.wait_until(lambda: [p for g, p in presence if g == grant.hex][-3:] == [True, False, True], DEADLINE_S), presence
     assert receiver._worker.is_alive() and receiver.grants(RIDE) == [GrantId(grant.grant_id)]
     for token in strays:
         token.undeclare()
