@@ -1,3 +1,4 @@
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -28,4 +29,6 @@ def test_the_standing_demo_asks_the_rider_and_matches_who_answered(tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr
     assert "-> asked the phone to raise it on the beats" in done.stdout
     assert "moved on the beats" in done.stdout and " WRONG " not in done.stdout
-    assert "match decisions naming the rider: 1 of 1" in done.stdout
+    # The answer makes a match; the fused evidence may match the rider's raised phone before it: always the rider.
+    named = re.search(r"match decisions naming the rider: (\d+) of (\d+)", done.stdout)
+    assert named and int(named[1]) == int(named[2]) >= 1, done.stdout
