@@ -280,3 +280,18 @@ def test_replay_fuses_stored_parts_again_and_leaves_unfused_lines_as_they_were()
     assert [r.track_id for r in replay(stored, OPTIONS.evidence, fusion=FusionOptions())] == [2, 2, 2]
     plain = [MatchEngine(encoders, OPTIONS).decide("rider", 0, tracks, imu).result]
     assert replay(plain, OPTIONS.evidence, fusion=FusionOptions())[0].distances == plain[0].distances
+
+
+def test_a_fused_engine_decides_a_world_that_shifts_and_stretches_every_learned_distance_the_same():
+    imu, tracks = _bouncing_imu_and_tracks(carrier=2, others=(1, 3))
+    decisions = []
+    for shift, stretch in ((0.0, 1.0), (4.0, 30.0)):
+        encoders = TableEncoders()
+        engine = MatchEngine(encoders, replace(OPTIONS, fusion=FusionOptions()))
+        seen = []
+        for w, base in enumerate(({1: 0.9, 2: 0.4, 3: 1.1}, {1: 0.8, 2: 0.5, 3: 1.0}, {1: 1.0, 2: 0.3, 3: 0.9})):
+            encoders.table = {t: shift + stretch * d for t, d in base.items()}
+            result = engine.decide("rider", 20 * w, tracks, imu).result
+            seen.append((result.decision, result.track_id, round(result.confidence, 9)))
+        decisions.append(seen)
+    assert decisions[0] == decisions[1]
