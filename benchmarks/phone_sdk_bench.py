@@ -11,7 +11,7 @@ protobuf, padding, crypto, Zenoh framing; TCP/IP headers come on top and are est
 segment count. The live runs are repeated with other smallest padded sizes (``--smallest-buckets``:
 the first of ``contract.PADDED_BATCH_BYTES`` replaced, the SDK's own ``pad_batch`` used).
 
-    .venv/bin/python benchmarks/phone_sdk_bench.py [--seconds 20] [--batch-samples 10 20] [--smallest-buckets 256 320 384]
+    .venv/bin/python benchmarks/phone_sdk_bench.py [--seconds 20] [--batch-samples 40 20] [--smallest-buckets 256 320 384]
 
 Also reports, offline: the pure pipeline's CPU alone (no network) over the whole Texting recording, and
 over every real recording the distribution of unpadded ImuBatch serialised sizes (bytes) at the default
@@ -343,7 +343,8 @@ def _size_row(name: str, data_s: float, sizes: list[int], sealed: dict[str, int]
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="real-time span streamed per setting (default 20)")
-    parser.add_argument("--batch-samples", type=int, nargs="+", default=[10, 20], help="samples per batch (default 10 20)")
+    parser.add_argument("--batch-samples", type=int, nargs="+", default=[BATCH_SAMPLES, 20],
+                        help=f"samples per batch (default {BATCH_SAMPLES} 20: the SDK's and the one before)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per setting (quote the median)")
     parser.add_argument("--smallest-buckets", type=int, nargs="+", default=[256, 320, 384], metavar="BYTES",
                         help="smallest padded ImuBatch sizes to compare, live at the default batch size and offline "
