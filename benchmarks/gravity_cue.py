@@ -9,6 +9,7 @@ rest of the cue unchanged (band-passed, |r| against each candidate's vertical im
 lines of ``locate --fusion physics`` (``RESULTS`` in every scene: they hold the encoders' distances) get their
 physics distances recomputed so, and both cues are then scored as ``benchmarks/vehicle_cross_world.py`` scores
 the fusion: calibrated on the validation scenes named by ``--calibrate-on``, replayed on each world's test scenes.
+Each cue alone (its nearest candidate, no fusion, no calibration) is scored on every split beside.
 
     .venv/bin/python benchmarks/gravity_cue.py --world studio=/work/cache/worlds/studio \\
         --world street=/work/cache/worlds/street-train,/work/cache/worlds/street-test --calibrate-on studio
@@ -30,7 +31,8 @@ from shared_proto.imu.pipeline import process_csv
 from shared_proto.imu.recording import read_recording_csv
 from tqdm import tqdm
 from vehicle_sdk.ensemble import read_models_card
-from vehicle_sdk.evaluate_command import Truth
+from vehicle_sdk.evaluate_command import Truth, score_folder
+from vehicle_sdk.evaluation import Score
 from vehicle_sdk.features import FeatureOptions, TrackWindow, read_feature_cache, window_steps
 from vehicle_sdk.imu_window import imu_window_of_series
 from vehicle_sdk.matching.physics import band_pass, mean_flow_px, per_frame, vertical_image_acceleration
@@ -80,6 +82,16 @@ def with_gravity_cue(folder: Path, results_name: str, spec: WindowSpec) -> list[
     return out
 
 
+def cue_alone(scenes: Located) -> float | None:
+    """Mean accuracy N = 2..5 of the physics distances alone (each fused line's nearest by the cue)."""
+    total = Score()
+    for lines, truth in scenes:
+        total.add(score_folder([replace(r, distances=dict(r.physics_distances),
+                                        track_id=min(r.physics_distances, key=r.physics_distances.__getitem__))
+                                for r in lines if r.physics_distances], truth))
+    return total.to_json()["mean_n2_to_n5"]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", type=Path, default=Path("models"), help="the models the lines were located with")
@@ -114,6 +126,12 @@ def main() -> int:
             accuracy = "—" if row.match_accuracy is None else f"{row.match_accuracy:.3f}"
             text += (f"| {cue} | {world} | {row.mean_n2_to_n5:.3f} | {row.match_coverage:.3f} | {accuracy} | "
                      f"{row.absent_rides_fooled:.3f} | {row.not_visible_in_view:.3f} |\n")
+    text += "\nEach cue alone, mean N=2..5:\n\n| cue | " + " | ".join(
+        f"{world} {split}" for split in ("val", "test") for world in worlds) + " |\n|---|" + "---|" * (2 * len(worlds)) + "\n"
+    for cue, splits in cues.items():
+        alone = {f"{world} {split}": cue_alone(splits[split][world]) for split in ("val", "test") for world in worlds}
+        results["rows"][f"{cue} alone"] = alone
+        text += f"| {cue} | " + " | ".join("—" if v is None else f"{v:.3f}" for v in alone.values()) + " |\n"
     finish_report(text, results, started, args.report)
     return 0
 
