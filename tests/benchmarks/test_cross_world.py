@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 from training.dataset import recording_folders, scene_split
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "cross_world.py"
-_spec = importlib.util.spec_from_file_location("cross_world", _PATH)
-cross_world = importlib.util.module_from_spec(_spec)
-sys.modules.setdefault("cross_world", cross_world)
-_spec.loader.exec_module(cross_world)
+from .scripts import benchmark
+
+cross_world = benchmark("cross_world")
 
 
 def _world(root: Path, splits: dict[str, list[str]]) -> Path:

@@ -2,28 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 from vehicle_sdk.features import TrackWindow
 
-_BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+from .scripts import benchmark
 
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, _BENCHMARKS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(name, module)
-    spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-for _name in ("cross_world", "vehicle_cross_world"):  # imported from beside it, as when run as a script
-    if _name not in sys.modules:
-        _load(_name)
-gravity_cue = _load("gravity_cue")
+gravity_cue = benchmark("gravity_cue")
 
 
 def test_the_carrier_bounces_with_the_phone_along_its_gravity():

@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "render_recall.py"
-_spec = importlib.util.spec_from_file_location("render_recall", _PATH)
-render_recall = importlib.util.module_from_spec(_spec)
-sys.modules.setdefault("render_recall", render_recall)  # dataclasses look their module up
-_spec.loader.exec_module(render_recall)
+from .scripts import benchmark
+
+render_recall = benchmark("render_recall")
 
 
 def test_match_is_one_to_one_at_iou_half() -> None:

@@ -2,29 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 from vehicle_sdk.evaluate_command import Truth
 from vehicle_sdk.matching import Decision
 from vehicle_sdk.results_file import WindowResult
 
-_BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+from .scripts import benchmark
 
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, _BENCHMARKS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(name, module)
-    spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-if "cross_world" not in sys.modules:  # it imports cross_world from beside itself, as when run as a script
-    _load("cross_world")
-vehicle_cross_world = _load("vehicle_cross_world")
+vehicle_cross_world = benchmark("vehicle_cross_world")
 
 
 def _scene(seed: int, learned_right: bool) -> tuple[list[WindowResult], Truth]:
