@@ -51,6 +51,14 @@ def cargo_build(binary: str, *, features: tuple[str, ...] = ()) -> Path:
     raise RuntimeError(f"cargo built no executable named {binary}")
 
 
+def cargo_example(example: str, *, features: tuple[str, ...] = ()) -> Path:
+    """Build one example of ``phone_core`` (``examples/``) and return its path."""
+    for artifact in _cargo_artifacts(["--example", example], features):
+        if artifact.get("executable") and artifact["target"]["name"] == example:
+            return Path(artifact["executable"])
+    raise RuntimeError(f"cargo built no example named {example}")
+
+
 def cargo_shared_library(features: tuple[str, ...]) -> Path:
     """Build ``phone_core``'s shared library (``librendezvous_phone_core.so``) and return its path."""
     for artifact in _cargo_artifacts(["--lib"], features):
