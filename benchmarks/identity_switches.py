@@ -45,9 +45,10 @@ def main() -> None:
     parser.add_argument("--after", type=int, default=5, help="windows after a switch that count as 'after'")
     parser.add_argument("--confident", type=float, default=0.8, help="confidence of a 'confident' pick")
     args = parser.parse_args()
-    sequential = read_calibration(args.models)
-    if sequential is None:
+    calibration = read_calibration(args.models)
+    if calibration is None:
         parser.error(f"no matching.json in {args.models}")
+    sequential = calibration.evidence
     options = {"sequential": sequential, "one window alone": fit_one_window(args.dataset, args.results)}
     # group → rule → [windows, right picks, confident windows, right confident picks]
     counts: dict[str, dict[str, list[int]]] = {}

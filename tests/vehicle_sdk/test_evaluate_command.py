@@ -1,6 +1,8 @@
 import json
 
-from vehicle_sdk.evaluate_command import NOT_IN_VIEW, Truth, score_folder, seconds_to_first_match
+import pytest
+
+from vehicle_sdk.evaluate_command import NOT_IN_VIEW, Truth, fitted_fusion, score_folder, seconds_to_first_match
 from vehicle_sdk.matching import Decision
 from vehicle_sdk.results_file import WindowResult
 
@@ -66,3 +68,13 @@ def test_a_folder_tracked_by_bytetrack_gets_its_carrier_by_overlap(tmp_path):
     )
     write_feature_cache(tmp_path / "features.npz", log, FeatureOptions(), {"stages": {"tracker": "bytetrack"}})
     assert Truth.read(tmp_path).spans == {"phone0": [(9, 0, 9)]}
+
+
+def test_a_fitted_fusion_leaves_out_non_finite_distances_and_still_phones():
+    def line(learned, physics, decision=Decision.UNCERTAIN):
+        return WindowResult("phone0", 0, 149, decision, 1, None, 0.0, {}, {}, 0.5, learned, physics)
+
+    fusion = fitted_fusion([line({1: 0.5, 2: float("nan"), 3: 1.5}, {1: 0.1, 2: 0.2, 3: 0.9}),
+                            line({1: 90.0, 2: 99.0}, {1: 0.0, 2: 1.0}, Decision.INSUFFICIENT_MOTION)])
+    assert (fusion.learned_level, fusion.learned_spread) == pytest.approx((1.5, 0.5))
+    assert (fusion.physics_level, fusion.physics_spread) == pytest.approx((0.9, 0.4))

@@ -62,8 +62,19 @@ def test_a_calibration_on_fused_results_makes_locate_fuse_by_default(scene, tiny
     assert main(["locate", str(scene), "--models", str(models), "--out", str(again), "--quiet"]) == 0
     assert any(r.learned_distances for r in read_results(again))
     alone = tmp_path / "alone.jsonl"
-    assert main(["locate", str(scene), "--models", str(models), "--out", str(alone), "--quiet", "--fusion", "none"]) == 0
+    capsys.readouterr()
+    # Evidence fitted on fused distances is never applied to the encoders' own: without the fusion, uncalibrated.
+    with pytest.warns(UserWarning, match="uncalibrated"):
+        assert main(["locate", str(scene), "--models", str(models), "--out", str(alone), "--quiet",
+                     "--fusion", "none"]) == 0
+    assert "uncalibrated" in capsys.readouterr().err
     assert not any(r.learned_distances for r in read_results(alone))
+    # One calibration is never fitted on fused and unfused lines together.
+    other = tmp_path / "other-scene"
+    shutil.copytree(scene, other)
+    (other / out.name).write_text(alone.read_text())
+    assert main(["evaluate", str(scene), str(other), "--results", out.name, "--fit-calibration", str(models)]) == 2
+    assert "fused and some are not" in capsys.readouterr().err
 
 
 def test_locate_without_detections_runs_the_sdks_own_front_end(scene, tiny_models, tmp_path):

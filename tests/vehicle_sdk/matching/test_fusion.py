@@ -41,12 +41,29 @@ def test_mismatched_rows_are_refused():
 def test_a_running_scale_starts_at_its_prior_and_moves_to_what_it_sees():
     scale = RunningScale(level=1.0, spread=2.0, prior_distances=2)
     assert (scale.level, scale.spread) == pytest.approx((1.0, 2.0))
-    scale.add([4.0])  # a lone candidate: a level, but nothing to compare
-    assert (scale.level, scale.spread) == pytest.approx((2.0, 2.0))
-    scale.add([-1.0, 1.0])
-    assert scale.level == pytest.approx(6.0 / 5)
-    assert scale.spread == pytest.approx(np.sqrt((2 * 4.0 + 2.0) / 4))
+    scale.add([4.0])  # a lone candidate: nothing to compare, and it may be the carrier
+    assert (scale.level, scale.spread) == pytest.approx((1.0, 2.0))
+    scale.add([-1.0, 1.0, 3.0])  # the level leaves out the window's nearest
+    assert scale.level == pytest.approx((2 * 1.0 + 1.0 + 3.0) / 4)
+    assert scale.spread == pytest.approx(np.sqrt((2 * 4.0 + 8.0) / 5))
     assert (RunningScale().level, RunningScale().spread) == (0.0, 1.0)
+
+
+def test_a_rider_alone_in_view_for_long_keeps_its_distance():
+    online = OnlineFusion(FusionOptions(learned_level=2.6, learned_spread=0.7, physics_level=0.86, physics_spread=0.11,
+                                        prior_distances=200))
+    first = online.fuse({7: 1.6}, {7: 0.01})
+    for _ in range(2000):
+        last = online.fuse({7: 1.6}, {7: 0.01})
+    assert last == pytest.approx(first)
+
+
+def test_a_window_of_a_phone_that_barely_moved_is_fused_without_joining_the_scale():
+    online = OnlineFusion(FusionOptions())
+    online.fuse({1: 0.0, 2: 2.0}, {1: 0.0, 2: 1.0})
+    before = online.fuse({1: 0.0, 2: 2.0}, {1: 0.0, 2: 1.0}, pool=False)
+    online.fuse({1: 50.0, 2: 90.0}, {1: 0.0, 2: 1.0}, pool=False)
+    assert online.fuse({1: 0.0, 2: 2.0}, {1: 0.0, 2: 1.0}, pool=False) == pytest.approx(before)
 
 
 def test_online_fusion_with_a_firm_prior_standardises_under_those_levels_and_spreads():

@@ -111,8 +111,11 @@ def read_calibration(folder: str | Path, card: dict | None = None) -> Calibratio
         warnings.warn(f"{path} fuses by {fusion.get('rule')!r}, which this runtime does not compute; using default, "
                       "uncalibrated options", stacklevel=2)
         return None
-    return Calibration(EvidenceOptions(**document["evidence"]),
-                       None if fusion is None else FusionOptions(**{k: v for k, v in fusion.items() if k != "rule"}))
+    try:
+        return Calibration(EvidenceOptions(**document["evidence"]),
+                           None if fusion is None else FusionOptions(**{k: v for k, v in fusion.items() if k != "rule"}))
+    except TypeError as error:
+        raise ValueError(f"{path}: {error}") from error
 
 
 def write_calibration(folder: str | Path, evidence: EvidenceOptions, meta: Mapping[str, object],
@@ -212,14 +215,15 @@ class MatchEngine:
         # superpixels; Encoders.distances (each member's, for an ensemble) skips the others.
         if distances is None:
             distances = self.encoders.distances(imu.samples, tracks)
+        std_mps2 = acceleration_magnitude_std(imu.samples[:, :3])
+        moving = is_sufficient_motion(std_mps2, self.options.window.low_motion_std_mps2)
         parts: tuple[Mapping[int, float], Mapping[int, float]] | None = None
         if self._fusion is not None:
             physics = track_physics_distances(imu.samples, [t for t in tracks if t.track_id in distances],
                                               self.options.window.fps)
-            parts = (distances, physics)
-            distances = self._fusion.fuse(distances, physics)
-        std_mps2 = acceleration_magnitude_std(imu.samples[:, :3])
-        moving = is_sufficient_motion(std_mps2, self.options.window.low_motion_std_mps2)
+            fused = self._fusion.fuse(distances, physics, pool=moving)
+            parts = ({t: distances[t] for t in fused}, {t: physics[t] for t in fused})
+            distances = fused
         evidence = self._evidence.setdefault(device, SequentialEvidence(self.options.evidence))
         candidate_overlaps = {t: float((overlaps or {}).get(t, 0.0)) for t in distances}
         return _decided(evidence, device, start_frame, end_frame, distances, moving, boxes, candidate_overlaps,
@@ -250,8 +254,10 @@ def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
            fusion: FusionOptions | None = None) -> list[WindowResult]:
     """Decide stored results again from their distances with other evidence options (pure, no encoders).
 
-    With ``fusion``, lines that carry both methods' distances are fused again under it (one pooled spread over
-    the whole replay, in time order, as in an engine) and decided on that; lines without them keep ``distances``.
+    With ``fusion``, lines that carry both methods' distances are fused again under it (one pooled scale over the
+    whole replay, in the order ``locate`` decides: window by window, devices by name; a live vehicle pools over
+    everything it has decided since it started, so its lines replay from the prior only approximately) and decided
+    on that; lines without them keep ``distances``.
 
     Each device's windows are replayed in time order with fresh evidence, as the engine would have
     decided them; ``insufficient_motion`` windows stay so. ``drop_tracks`` (device → track ids) removes
@@ -274,7 +280,7 @@ def replay(results: Sequence[WindowResult], evidence: EvidenceOptions,
         if fusing is not None and result.learned_distances:
             parts = ({t: d for t, d in result.learned_distances.items() if t not in dropped},
                      {t: d for t, d in result.physics_distances.items() if t not in dropped})
-            distances = fusing.fuse(*parts)
+            distances = fusing.fuse(*parts, pool=result.decision is not Decision.INSUFFICIENT_MOTION)
         state = states.setdefault(result.device, SequentialEvidence(evidence))
         moving = result.decision is not Decision.INSUFFICIENT_MOTION
         boxes = {result.track_id: result.box_px} if result.track_id is not None else {}

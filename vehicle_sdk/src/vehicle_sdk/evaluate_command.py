@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -34,18 +35,19 @@ from vehicle_sdk.track_truth import names_identity_boxes, read_carriers, tracked
 # The carrier's "track id" in a window it is not in: no candidate has it.
 NOT_IN_VIEW = -1
 
-# How many centred distances the fitted spreads count as in a vehicle's pooled spread: about 50 windows of four
-# candidates, so a new world's own distances take over within a minute or two of one phone.
+# How many distances the fitted levels and spreads count as in a vehicle's pooled scale: about 50 windows of four
+# candidates, so a new world's own distances outweigh them after a minute or two of one phone (and keep pooling).
 PRIOR_DISTANCES = 200
 
 
 def fitted_fusion(results: Sequence[WindowResult], physics_weight: float = PHYSICS_WEIGHT) -> FusionOptions | None:
     """The fusion with each method's level and spread pooled over ``results``' lines that carry both (None: none
     does)."""
-    fused = [r for r in results if r.learned_distances]
+    fused = [r for r in results if r.learned_distances and r.decision is not Decision.INSUFFICIENT_MOTION]
     if not fused:
         return None
-    tracks = [sorted(r.learned_distances) for r in fused]
+    tracks = [sorted(t for t in r.learned_distances
+                     if math.isfinite(r.learned_distances[t]) and math.isfinite(r.physics_distances[t])) for r in fused]
     learned = pooled_scale([[r.learned_distances[t] for t in ids] for r, ids in zip(fused, tracks)])
     physics = pooled_scale([[r.physics_distances[t] for t in ids] for r, ids in zip(fused, tracks)])
     return FusionOptions(physics_weight, learned.level, learned.spread, physics.level, physics.spread, PRIOR_DISTANCES)
@@ -181,6 +183,10 @@ def run(args: argparse.Namespace) -> int:
                 correct.append(result.track_id == carrier)
         read.append((results, truth))
     fusion = fitted_fusion([r for results, _ in read for r in results]) if args.fit_calibration else None
+    if fusion is not None and any(r.distances and not r.learned_distances for results, _ in read for r in results):
+        print("evaluate: some results are fused and some are not: one calibration cannot fit both kinds of distance "
+              "(locate every folder with the same --fusion)", file=sys.stderr)
+        return 2
     for results, truth in read:
         sequences += labelled_sequences(replay(results, EvidenceOptions(), fusion=fusion) if fusion else results, truth)
     for line in skipped:

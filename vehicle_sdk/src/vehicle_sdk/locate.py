@@ -138,8 +138,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"locate: the features cover {log.frame_count} frames, the recording {recording.frame_count}",
               file=sys.stderr)
     if not vehicle.calibrated:
-        print("locate: no matching.json beside the model card: open-set decisions use default, uncalibrated "
-              "parameters", file=sys.stderr)
+        print("locate: no matching.json fitted for these distances beside the model card: open-set decisions use "
+              "default, uncalibrated parameters", file=sys.stderr)
     with vehicle:
         results = locate(recording, log, vehicle.engine)
     out = args.out or recording.path / "results.jsonl"

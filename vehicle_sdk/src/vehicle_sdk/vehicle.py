@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
@@ -358,13 +359,21 @@ class Vehicle:
         return self.encoders.describe() + fused
 
     def _engine_options(self, physics_fusion: bool | None) -> EngineOptions | None:
-        """The engine's options for ``VehicleOptions.physics_fusion`` (None: as the models folder says)."""
+        """The engine's options for ``VehicleOptions.physics_fusion`` (None: as the models folder says).
+
+        Evidence fitted on one kind of distance (fused or the encoders' alone) is never applied to the other: asked
+        for the kind the calibration was not fitted on, the engine runs uncalibrated, and says so.
+        """
         if self.encoders is None or physics_fusion is None:
             return None
         options = EngineOptions.for_models(self.encoders)
-        if not physics_fusion:
-            return replace(options, fusion=None)
-        return options if options.fusion is not None else replace(options, fusion=FusionOptions())
+        if physics_fusion == (options.fusion is not None):
+            return options
+        if options.calibrated:
+            fitted_for = "fused" if options.fusion is not None else "the encoders' own"
+            warnings.warn(f"matching.json was fitted on {fitted_for} distances; with physics_fusion={physics_fusion} the "
+                          "open-set decisions use default, uncalibrated parameters", stacklevel=3)
+        return EngineOptions(window=options.window, fusion=FusionOptions() if physics_fusion else None)
 
     @property
     def calibrated(self) -> bool:

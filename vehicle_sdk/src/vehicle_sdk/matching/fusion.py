@@ -5,8 +5,9 @@ new world shifts and stretches the learned one. So each method's distances are d
 the root mean square of its distances centred within each window (only how the candidates of one window compare
 counts), pooled over every candidate of every window seen. A window where a method barely tells its candidates
 apart keeps little say, one where it separates them clearly keeps much, no labels are used, and a stretch of one
-world's learned distances changes no ranking. The vehicle also takes each method's *level* out (the mean of every
-distance it has seen, near the level of the people who do not carry the phone, since most candidates do not): the
+world's learned distances changes no ranking. The vehicle also takes each method's *level* out: the mean distance,
+over the windows seen, of every candidate but each window's nearest, i.e. the level of the people who do not carry
+the phone (a lone candidate adds nothing, so a rider alone in view for minutes does not become the level). The
 fused distance of a candidate is
 
     (d_learned − level_learned) / spread_learned + w · (d_physics − level_physics) / spread_physics,
@@ -113,17 +114,19 @@ class RunningScale:
         self._compared = prior_distances
 
     def add(self, distances: Sequence[float]) -> None:
-        """Pool one window's distances (one with fewer than two counts for the level only)."""
+        """Pool one window's distances: all but the nearest into the level, all into the spread (a window with fewer
+        than two adds nothing)."""
         row = np.asarray(distances, np.float64)
-        self._sum += float(row.sum())
-        self._count += len(row)
-        if len(row) > 1:
-            self._sum_squares += float(np.sum((row - row.mean()) ** 2))
-            self._compared += len(row)
+        if len(row) < 2:
+            return
+        self._sum += float(row.sum() - row.min())
+        self._count += len(row) - 1
+        self._sum_squares += float(np.sum((row - row.mean()) ** 2))
+        self._compared += len(row)
 
     @property
     def level(self) -> float:
-        """Mean of every distance pooled so far (0.0 before any)."""
+        """Mean of the pooled distances but each window's nearest (0.0 before any)."""
         return self._sum / self._count if self._count else 0.0
 
     @property
@@ -150,17 +153,19 @@ class OnlineFusion:
         self._learned = RunningScale(options.learned_level, options.learned_spread, options.prior_distances)
         self._physics = RunningScale(options.physics_level, options.physics_spread, options.prior_distances)
 
-    def fuse(self, learned: Mapping[int, float], physics: Mapping[int, float]) -> dict[int, float]:
+    def fuse(self, learned: Mapping[int, float], physics: Mapping[int, float], pool: bool = True) -> dict[int, float]:
         """One window's fused distance per track of ``learned`` (id → distance; ``physics`` must hold every id).
 
-        Non-finite distances of either method leave that track out of the window.
+        Non-finite distances of either method leave that track out of the window. With ``pool`` False (a phone
+        that barely moved: its distances say nothing) the window is fused without joining the pooled scales.
 
         Raises:
             KeyError: a track of ``learned`` that ``physics`` lacks.
         """
         tracks = [t for t in learned if math.isfinite(learned[t]) and math.isfinite(physics[t])]
-        self._learned.add([learned[t] for t in tracks])
-        self._physics.add([physics[t] for t in tracks])
+        if pool:
+            self._learned.add([learned[t] for t in tracks])
+            self._physics.add([physics[t] for t in tracks])
         ours, cue, weight = self._learned, self._physics, self.options.physics_weight
         return {t: (learned[t] - ours.level) / ours.spread + weight * (physics[t] - cue.level) / cue.spread
                 for t in tracks}
