@@ -11,7 +11,10 @@ precision, one thread (onnxruntime ``intra_op_num_threads=1``):
   part on the rows and its body part once per candidate (``after``, ``vehicle_sdk.encoder_graphs``);
   ``flow_part`` / ``body_part`` the two calls of ``after`` alone;
 - ``distance``: one phone against every candidate; ``evidence``: the engine's decision on those distances
-  (motion std, sequential evidence, results line).
+  (motion std, sequential evidence, results line);
+- ``physics_cue``: the physics cue the engine fuses (``vehicle_sdk.matching.physics``): every candidate's bounce once
+  per window (``track_bounces``), then one phone's correlation with each (``track_physics_distances``), and per
+  phone with ``--phones`` phones sharing the window.
 
 Per window and phone: ``before`` = imu + visual(whole) + distance + evidence, one phone at a time (the engine
 until now); ``after`` = visual(split) / phones + imu + distance + evidence, the window's tracks embedded
@@ -167,6 +170,16 @@ def evidence_ms(engine, window: Window, distances: dict[int, float]) -> float:
     return _clock(lambda: engine.decide("bench", window.step.start_frame, window.tracks, imu, {}, {}, distances))
 
 
+def physics_ms(window: Window, fps: float) -> tuple[float, float]:
+    """(every candidate's bounce, one phone's distances to them), ms."""
+    from vehicle_sdk.matching.physics import track_bounces, track_physics_distances
+
+    samples = next(iter(window.imu.values()))
+    bounces: list[dict] = []
+    made = _clock(lambda: bounces.append(track_bounces(window.tracks, fps)))
+    return made, _clock(lambda: track_physics_distances(samples, bounces[0], fps))
+
+
 def combined_distances(sets, window: Window) -> dict[str, dict[int, float]]:
     from vehicle_sdk.ensemble import combine_distances
 
@@ -241,14 +254,18 @@ def main() -> None:
         engine = MatchEngine(None, EngineOptions.from_card(members[0][1]))
         engine.encoders = configs[("fp32", True)][0]  # the decision's cost does not depend on the encoders
         samples: dict[tuple, list[dict]] = {key: [] for key in configs}
-        evidence = []
+        evidence, physics = [], []
         for _ in range(args.repeats):
             for window in windows:
                 for key, sets in configs.items():
                     samples[key].append(time_parts(sets, window, args.phones))
                 distances = {t.track_id: 1.0 + 0.1 * i for i, t in enumerate(window.tracks)}
                 evidence.append(evidence_ms(engine, window, distances))
+                physics.append(physics_ms(window, spec.fps))
         evidence_median = statistics.median(evidence)
+        physics_cue = {"track_bounces": statistics.median(b for b, _ in physics),
+                       "one_phone": statistics.median(p for _, p in physics),
+                       "per_phone": statistics.median(b / args.phones + p for b, p in physics)}
         table = {}
         for (name, split), rows in samples.items():
             median = {part: statistics.median(r[part] for r in rows) for part in rows[0]}
@@ -279,7 +296,7 @@ def main() -> None:
         "models": str(args.models), "members": [m.name for m, _ in members], "scene": str(args.scene),
         "windows": len(windows), "candidates": args.candidates, "phones": args.phones, "repeats": args.repeats,
         "superpixel_rows_per_window_median": rows_per_window,
-        "median_ms": table, "over_fp32": ratios, "accuracy_against_fp32": scores,
+        "median_ms": table, "over_fp32": ratios, "accuracy_against_fp32": scores, "physics_cue_median_ms": physics_cue,
     }
     text = json.dumps(report, indent=1)
     if args.json:

@@ -35,7 +35,7 @@ from vehicle_sdk.evaluate_command import Truth, score_folder
 from vehicle_sdk.evaluation import Score
 from vehicle_sdk.features import FeatureOptions, TrackWindow, read_feature_cache, window_steps
 from vehicle_sdk.imu_window import imu_window_of_series
-from vehicle_sdk.matching.physics import band_pass, mean_flow_px, per_frame, vertical_image_acceleration
+from vehicle_sdk.matching.physics import bounce_distance, phone_bounce, track_bounces
 from vehicle_sdk.results_file import WindowResult, read_results
 from vehicle_sdk.window import WindowSpec
 
@@ -44,16 +44,12 @@ from vehicle_cross_world import Located, figures, fitted
 
 
 def gravity_physics_distances(down_mps2: np.ndarray, tracks: list[TrackWindow], fps: float) -> dict[int, float]:
-    """1 − |r| between the phone's acceleration along its gravity estimate [S] and each track's vertical image
-    acceleration (the cue of ``vehicle_sdk.matching.physics`` with the vertical known)."""
-    frames = tracks[0].v.shape[1] if tracks else 1
-    phone = band_pass(per_frame(down_mps2 - down_mps2.mean(), frames), fps)
-    out = {}
-    for track in tracks:
-        visual = band_pass(vertical_image_acceleration(mean_flow_px(track), track.b[:, 0].astype(np.float64)), fps)
-        norm = float(np.linalg.norm(phone) * np.linalg.norm(visual))
-        out[track.track_id] = 1.0 - abs(float(np.dot(phone, visual))) / norm if norm > 0 else 1.0
-    return out
+    """1 − |r| between the phone's acceleration along its gravity estimate [S] m/s² and each track's bounce (the
+    cue of ``vehicle_sdk.matching.physics`` with the vertical known instead of guessed)."""
+    if not tracks:
+        return {}
+    phone = phone_bounce(down_mps2, tracks[0].v.shape[1], fps)
+    return {track_id: bounce_distance(phone, person) for track_id, person in track_bounces(tracks, fps).items()}
 
 
 def with_gravity_cue(folder: Path, results_name: str, spec: WindowSpec) -> list[WindowResult]:

@@ -19,7 +19,8 @@ distances); each row is then that run replayed (``vehicle_sdk.engine.replay``) u
 
 Columns per test world: nearest-candidate mean accuracy N = 2..5, ``match`` coverage (windows with the rider in
 view decided ``match``), ``match`` accuracy, rider-absent rides with any false ``match`` (each ride replayed with
-its rider removed), and the share of windows with the rider in view decided ``not_visible``. SIMULATED.
+its rider removed), the share of windows with the rider in view decided ``not_visible``, and the phones that got a
+correct ``match``. SIMULATED.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 from vehicle_sdk.engine import MatchEngine, read_calibration, replay
-from vehicle_sdk.evaluate_command import Truth, fitted_fusion, labelled_sequences, score_folder
+from vehicle_sdk.evaluate_command import Truth, fitted_fusion, labelled_sequences, score_folder, seconds_to_first_match
 from vehicle_sdk.evaluation import Score
 from vehicle_sdk.features import read_feature_cache
 from vehicle_sdk.locate import locate
@@ -47,6 +48,8 @@ from vehicle_sdk.vehicle import RunningMode, Vehicle, VehicleOptions
 from cross_world import finish_report, front_end  # benchmarks/, beside this file
 
 Located = list[tuple[list[WindowResult], Truth]]
+FPS = 30.0
+"""The rate seconds to a first match are counted at (the card's; only which phones got one is reported)."""
 
 
 def located(vehicle: Vehicle, folders: list[Path], desc: str) -> Located:
@@ -73,19 +76,23 @@ class Row:
     match_accuracy: float | None
     absent_rides_fooled: float
     not_visible_in_view: float
+    phones_matched: int
+    phones: int
 
 
 def figures(scenes: Located, evidence: EvidenceOptions, fusion: FusionOptions | None) -> Row:
     """The replay of ``scenes`` under ``evidence`` (and ``fusion``; None: the encoders alone), scored."""
-    total, decisions, sequences = Score(), collections.Counter(), []
+    total, decisions, sequences, firsts = Score(), collections.Counter(), [], []
     for results, truth in scenes:
         out = replay(results if fusion is not None else learned_only(results), evidence, fusion=fusion)
         total.add(score_folder(out, truth))
+        firsts += list(seconds_to_first_match(out, truth, FPS).values())
         sequences += labelled_sequences(out, truth)
         decisions.update(r.decision.value for r in out if truth.carrier_in(r) in r.distances)
     rates = decision_rates(sequences, evidence)
     return Row(total.to_json()["mean_n2_to_n5"], rates.coverage, rates.match_accuracy,
-               rates.absent_ride_false_match_rate, decisions[Decision.NOT_VISIBLE.value] / max(sum(decisions.values()), 1))
+               rates.absent_ride_false_match_rate, decisions[Decision.NOT_VISIBLE.value] / max(sum(decisions.values()), 1),
+               sum(s is not None for s in firsts), len(firsts))
 
 
 def fitted(scenes: Located, fuse: bool) -> tuple[EvidenceOptions, FusionOptions | None]:
@@ -129,14 +136,15 @@ def main() -> int:
             calibrations[f"{label}, calibrated on {'+'.join(fit_on)}"] = fitted(scenes, fuse)
     text = (f"# The vehicle's decisions across worlds, models `{args.models}` (SIMULATED)\n\n"
             "| calibration | test world | mean N=2..5 | match coverage | match accuracy | rider-absent rides fooled "
-            "| not_visible with the rider in view |\n|---|---|---|---|---|---|---|\n")
+            "| not_visible with the rider in view | phones with a correct match |\n|---|---|---|---|---|---|---|---|\n")
     results: dict[str, object] = {"simulated": True, "models": str(args.models), "rows": {}}
     for label, (evidence, fusion) in calibrations.items():
         for name, scenes in test.items():
             row = figures(scenes, evidence, fusion)
             results["rows"][f"{label} / {name}"] = asdict(row)
             text += (f"| {label} | {name} | {_cell(row.mean_n2_to_n5)} | {row.match_coverage:.3f} | "
-                     f"{_cell(row.match_accuracy)} | {row.absent_rides_fooled:.3f} | {row.not_visible_in_view:.3f} |\n")
+                     f"{_cell(row.match_accuracy)} | {row.absent_rides_fooled:.3f} | {row.not_visible_in_view:.3f} | "
+                     f"{row.phones_matched} of {row.phones} |\n")
     text += f"\nScenes (validation, test): { {name: (len(val[name]), len(test[name])) for name in worlds} }.\n"
     finish_report(text, results, started, args.report)
     return 0

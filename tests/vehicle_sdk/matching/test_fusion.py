@@ -4,12 +4,11 @@ slight one, and the vehicle's window-by-window form follows the set form."""
 import numpy as np
 import pytest
 
-from vehicle_sdk.matching.fusion import FusionOptions, OnlineFusion, RunningScale, centred, fuse, pooled_spread
+from vehicle_sdk.matching.fusion import FusionOptions, OnlineFusion, RunningScale, fuse, pooled_spread
 
 
 def test_rows_are_centred_within_their_window_and_scaled_over_the_set():
-    rows = centred([np.array([1.0, 3.0]), np.array([5.0, 5.0, 8.0])])
-    assert [row.mean() for row in rows] == pytest.approx([0.0, 0.0])
+    assert pooled_spread([np.array([1.0, 3.0]), np.array([5.0, 5.0, 8.0])]) == pytest.approx(np.sqrt((1 + 1 + 1 + 1 + 4) / 5))
     assert pooled_spread([np.array([-1.0, 1.0]), np.array([4.0, 0.0])]) == pytest.approx(np.sqrt(2.5))
     assert pooled_spread([np.zeros(3), np.zeros(1)]) == 1.0
 

@@ -5,7 +5,7 @@ import pytest
 
 from vehicle_sdk.features import TrackWindow
 from vehicle_sdk.matching.physics import (band_pass, dominant_axis_acceleration, per_frame, physics_distances,
-                                          track_physics_distances)
+                                          track_bounces, track_physics_distances)
 
 FRAMES = 150
 
@@ -56,7 +56,8 @@ def test_a_track_window_is_read_as_its_mean_superpixel_flow_and_box_height() -> 
         return TrackWindow(0, track_id, v, b, np.zeros((FRAMES, 4), np.float32), np.ones(FRAMES, bool),
                            np.arange(superpixels))
 
-    distances = track_physics_distances(imu, [track(4, other, 3), track(9, carrier, 2), track(11, carrier, 0)], 30.0)
+    tracks = [track(4, other, 3), track(9, carrier, 2), track(11, carrier, 0)]
+    distances = track_physics_distances(imu, track_bounces(tracks, 30.0), 30.0)
     assert set(distances) == {4, 9, 11}
     assert distances[9] < distances[4]
     assert distances[11] == 1.0  # no superpixels: no flow to correlate

@@ -26,6 +26,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Mapping, Sequence
 
+import numpy as np
 from shared_proto.imu.motion import acceleration_magnitude_std, is_sufficient_motion
 
 from vehicle_sdk.encoders import Encoders
@@ -34,7 +35,7 @@ from vehicle_sdk.features import FeatureOptions, PerceptionLog, TrackWindow, Win
 from vehicle_sdk.imu_window import ImuWindow
 from vehicle_sdk.matching import Decision, EvidenceOptions, SequentialEvidence, WindowVerdict
 from vehicle_sdk.matching.fusion import FUSION_RULE, FusionOptions, OnlineFusion
-from vehicle_sdk.matching.physics import track_physics_distances
+from vehicle_sdk.matching.physics import track_bounces, track_physics_distances
 from vehicle_sdk.results_file import WindowResult
 from vehicle_sdk.window import WindowSpec
 
@@ -175,8 +176,14 @@ class MatchEngine:
         usable = {device: imu.samples for device, imu in imu_by_device.items() if self._usable(imu)}
         batched = getattr(self.encoders, "distances_by_phone", None)
         known = batched(usable, step.tracks) if batched is not None else {}
-        return {device: self.decide(device, step.start_frame, step.tracks, imu, boxes, overlaps, known.get(device))
+        # So are their bounces for the physics cue.
+        bounces = self._bounces(step.tracks) if self._fusion is not None and usable else None
+        return {device: self.decide(device, step.start_frame, step.tracks, imu, boxes, overlaps, known.get(device),
+                                    bounces)
                 for device, imu in imu_by_device.items()}
+
+    def _bounces(self, tracks: Sequence[TrackWindow]) -> dict[int, np.ndarray]:
+        return track_bounces(tracks, self.options.window.fps)
 
     def _usable(self, imu: ImuWindow | None) -> bool:
         return self.encoders is not None and imu is not None and imu.coverage >= self.options.window.min_imu_coverage
@@ -190,6 +197,7 @@ class MatchEngine:
         boxes: Mapping[int, tuple[float, float, float, float] | None] | None = None,
         overlaps: Mapping[int, float] | None = None,
         distances: Mapping[int, float] | None = None,
+        bounces: Mapping[int, np.ndarray] | None = None,
     ) -> Decided:
         """The decision for ``device`` in the window starting at ``start_frame``.
 
@@ -201,6 +209,8 @@ class MatchEngine:
                 (``vehicle_sdk.features.track_overlaps``); a crossing track is not named MATCH.
             distances: this phone's distances to ``tracks`` when already measured (``decide_window`` measures
                 every phone of a window at once); else the encoders measure them here.
+            bounces: the tracks' bounces for the physics cue (:func:`vehicle_sdk.matching.physics.track_bounces`)
+                when already made for the window's phones; else made here where the engine fuses.
 
         A window without IMU (or with under ``min_imu_coverage`` of it measured) adds no evidence and is
         ``uncertain`` with no candidate: nothing is known about that phone there. So is every window
@@ -219,7 +229,9 @@ class MatchEngine:
         moving = is_sufficient_motion(std_mps2, self.options.window.low_motion_std_mps2)
         parts: tuple[Mapping[int, float], Mapping[int, float]] | None = None
         if self._fusion is not None:
-            physics = track_physics_distances(imu.samples, [t for t in tracks if t.track_id in distances],
+            if bounces is None:
+                bounces = self._bounces(tracks)
+            physics = track_physics_distances(imu.samples, {t: bounces[t] for t in distances},
                                               self.options.window.fps)
             fused = self._fusion.fuse(distances, physics, pool=moving)
             parts = ({t: distances[t] for t in fused}, {t: physics[t] for t in fused})

@@ -195,6 +195,7 @@ def run(args: argparse.Namespace) -> int:
     summary = total.to_json()
     summary["expected_calibration_error"] = expected_calibration_error(table) if table else None
     summary["seconds_to_first_correct_match"] = first_match
+    summary["phones_with_correct_match"] = f"{sum(v is not None for v in first_match.values())} of {len(first_match)}"
     summary["folders"] = len(args.folders) - len(skipped)
     if args.fit_calibration is not None:
         windows = sum(len(s) for s in sequences)

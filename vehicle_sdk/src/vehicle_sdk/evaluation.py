@@ -126,6 +126,8 @@ class Score(AccuracyTable):
             **super().to_json(),
             "carrier_not_in_view": self.carrier_absent_windows,
             "coverage": self.coverage(),
+            "match_decisions": self.match_decisions,
+            "correct_match_decisions": self.correct_match_decisions,
             "match_accuracy": self.match_accuracy(),
             "false_match_rate_when_absent": self.false_match_rate_when_absent(),
         }

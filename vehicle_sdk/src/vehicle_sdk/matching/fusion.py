@@ -40,11 +40,6 @@ FUSION_RULE = "learned+physics/1"
 """The id of this rule in ``matching.json``."""
 
 
-def centred(distances: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """Each window's distances [N_q] minus their own mean (float64)."""
-    return [np.asarray(d, dtype=np.float64) - (float(np.mean(d)) if len(d) else 0.0) for d in distances]
-
-
 def pooled_spread(distances: Sequence[np.ndarray]) -> float:
     """RMS of every window's centred distances, pooled over windows with two or more candidates; 1.0 without any
     spread."""

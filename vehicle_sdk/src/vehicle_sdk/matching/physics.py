@@ -16,7 +16,7 @@ baseline 7 through the same functions.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -63,6 +63,25 @@ def vertical_image_acceleration(flow_px: np.ndarray, box_height_px: np.ndarray) 
     return np.gradient(velocity)
 
 
+def phone_bounce(vertical_mps2: np.ndarray, frames: int, fps: float) -> np.ndarray:
+    """The phone's bounce [T]: its vertical acceleration [S] m/s² (S a multiple of T) per frame, band-passed."""
+    vertical = np.asarray(vertical_mps2, np.float64)
+    return band_pass(per_frame(vertical - vertical.mean(), frames), fps)
+
+
+def image_bounce(flow_px: np.ndarray, box_height_px: np.ndarray, fps: float) -> np.ndarray:
+    """A person's bounce [T]: the vertical image acceleration of their mean flow [T, 2] px/frame over box height
+    [T] px, band-passed."""
+    return band_pass(vertical_image_acceleration(np.asarray(flow_px, np.float64), np.asarray(box_height_px, np.float64)),
+                     fps)
+
+
+def bounce_distance(phone: np.ndarray, person: np.ndarray) -> float:
+    """1 − |Pearson r| of two bounces [T]; 1.0 when either has no motion in the band (nothing to correlate)."""
+    norm = float(np.linalg.norm(phone) * np.linalg.norm(person))
+    return 1.0 - abs(float(np.dot(phone, person))) / norm if norm > 0 else 1.0
+
+
 def physics_distances(acceleration_mps2: np.ndarray, candidates: Sequence[tuple[np.ndarray, np.ndarray]],
                       fps: float) -> np.ndarray:
     """1 − |Pearson r| [N] between the phone's bounce and each candidate's.
@@ -72,20 +91,12 @@ def physics_distances(acceleration_mps2: np.ndarray, candidates: Sequence[tuple[
             of the window's T frames.
         candidates: per candidate, (mean superpixel flow float [T, 2] px/frame, box height float [T] px).
         fps: the video's frame rate (the band is in Hz).
-
-    A candidate or a phone with no motion in the band gets 1.0 (nothing to correlate).
     """
     if not candidates:
         return np.zeros(0)
-    frames = candidates[0][0].shape[0]
-    imu = band_pass(per_frame(dominant_axis_acceleration(np.asarray(acceleration_mps2, np.float64)), frames), fps)
-    out = []
-    for flow, height in candidates:
-        visual = band_pass(vertical_image_acceleration(np.asarray(flow, np.float64), np.asarray(height, np.float64)),
-                           fps)
-        norm = float(np.linalg.norm(imu) * np.linalg.norm(visual))
-        out.append(1.0 - abs(float(np.dot(imu, visual))) / norm if norm > 0 else 1.0)
-    return np.array(out)
+    phone = phone_bounce(dominant_axis_acceleration(np.asarray(acceleration_mps2, np.float64)),
+                         candidates[0][0].shape[0], fps)
+    return np.array([bounce_distance(phone, image_bounce(flow, height, fps)) for flow, height in candidates])
 
 
 def mean_flow_px(track: TrackWindow) -> np.ndarray:
@@ -95,8 +106,16 @@ def mean_flow_px(track: TrackWindow) -> np.ndarray:
     return track.v.astype(np.float64).mean(axis=0)
 
 
-def track_physics_distances(imu: np.ndarray, tracks: Sequence[TrackWindow], fps: float) -> dict[int, float]:
-    """The cue's distance from one IMU window [S, 6] (acceleration m/s² first) to every track: id → 1 − |r|."""
-    candidates = [(mean_flow_px(track), track.b[:, 0].astype(np.float64)) for track in tracks]
-    distances = physics_distances(np.asarray(imu)[:, :3], candidates, fps)
-    return {track.track_id: float(d) for track, d in zip(tracks, distances)}
+def track_bounces(tracks: Sequence[TrackWindow], fps: float) -> dict[int, np.ndarray]:
+    """Every track's bounce [T], once per window for all its phones: id → :func:`image_bounce`."""
+    return {track.track_id: image_bounce(mean_flow_px(track), track.b[:, 0], fps) for track in tracks}
+
+
+def track_physics_distances(imu: np.ndarray, bounces: Mapping[int, np.ndarray], fps: float) -> dict[int, float]:
+    """The cue's distance from one IMU window [S, 6] (acceleration m/s² first) to every track of ``bounces``
+    (:func:`track_bounces`): id → 1 − |r|."""
+    if not bounces:
+        return {}
+    frames = len(next(iter(bounces.values())))
+    phone = phone_bounce(dominant_axis_acceleration(np.asarray(imu, np.float64)[:, :3]), frames, fps)
+    return {track_id: bounce_distance(phone, person) for track_id, person in bounces.items()}
