@@ -47,6 +47,24 @@ def test_a_recording_with_detections_and_keypoints_uses_them(tmp_path: Path, cap
     assert cache.meta["source_size_px"] == [691, 389] and cache.log.frame_utc_ns[0] == T0_NS
 
 
+
+def test_the_working_size_sets_the_pixels_of_every_feature(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    frames, boxes = moving_block_frames(8, velocity_px=(2, 0))
+    folder = tmp_path / "scene_w"
+    _write_recording(folder, frames)
+    write_mot_detections(folder / "detections.txt", {i: Detections(b[None], [1.0], [7]) for i, b in enumerate(boxes)})
+    assert main(["features", str(folder), "--window", "5", "--quiet", "--shoulders", "keep",
+                 "--working-size", "1382x778"]) == 0
+    cache = read_feature_cache(folder / "features.npz")
+    assert cache.log.size_px == (1382, 778) and cache.meta["source_size_px"] == [691, 389]
+    assert cache.meta["stages"]["working_size"] == "1382x778"
+    np.testing.assert_allclose(cache.windows[0].b, np.tile([300, 120], (5, 1)), rtol=1e-3)  # boxes twice as large
+    capsys.readouterr()
+    for bad in ("1280", "12x720", "wide"):
+        with pytest.raises(SystemExit):
+            main(["features", str(folder), "--working-size", bad, "--quiet"])
+        assert "--working-size" in capsys.readouterr().err
+
 def test_untracked_recorded_detections_go_through_bytetrack(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     frames, boxes = moving_block_frames(8)
     folder = tmp_path / "scene_b"
@@ -84,7 +102,7 @@ def test_a_real_recording_without_detections_runs_the_sdks_own_models(tmp_path: 
     assert main(["features", str(folder), "--window", "20", "--stride", "5", "--quiet"]) == 0
     cache = read_feature_cache(folder / "features.npz")
     assert cache.meta["stages"] == {"detector": "movenet", "tracker": "bytetrack", "shoulders": "blazepose",
-                                   "camera_motion": "none"}
+                                   "camera_motion": "none", "working_size": "691x389", "flow_preset": "ultrafast"}
     assert len(cache.windows) >= 2
     assert any((w.k != 0).any() and len(w.v) > 0 for w in cache.windows)
 

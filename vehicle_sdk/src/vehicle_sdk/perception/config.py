@@ -1,8 +1,8 @@
 """What the front end is built from: :class:`FrontEndConfig` (plain values) and :func:`create_front_end`.
 
 The commands' ``--detector``/``--shoulders``/``--tracker``/``--tracker-camera-motion``/``--detect-every``/
-``--pose-every``/``--camera-motion`` options are one :class:`FrontEndConfig` (:meth:`FrontEndConfig.from_args`);
-:class:`vehicle_sdk.Vehicle` takes one in its options.
+``--pose-every``/``--camera-motion``/``--working-size``/``--flow-preset`` options are one :class:`FrontEndConfig`
+(:meth:`FrontEndConfig.from_args`); :class:`vehicle_sdk.Vehicle` takes one in its options.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vehicle_sdk.perception.detectors import DEFAULT_DETECTOR, PersonDetector, create_detector
+from vehicle_sdk.perception.flow import DIS_PRESETS, WORKING_SIZE_PX, DenseFlow, DisFlowOptions
 from vehicle_sdk.perception.pipeline import CAMERA_MOTION, FrontEnd, FrontEndOptions
 from vehicle_sdk.perception.recording import Recording
 from vehicle_sdk.perception.shoulders import KeepShoulders, ShoulderEstimator, create_shoulder_estimator
@@ -41,6 +42,9 @@ class FrontEndConfig:
         detect_every: run the detector on every n-th frame (between runs the flow carries the boxes).
         pose_every: run the shoulder model on each track every n-th frame.
         camera_motion: "none", or "subtract-background" for a camera on a moving vehicle.
+        size_px: (width, height) every stage works at and the features are in (default the paper's 691x389;
+            a larger size keeps more of a far person's pixels for the flow, at about the cost of its area).
+        flow_preset: OpenCV DIS's preset ("ultrafast", "fast" or "medium"; docs/perception.md, "Dense optical flow").
     """
 
     detector: str = "auto"
@@ -51,17 +55,22 @@ class FrontEndConfig:
     detect_every: int = 1
     pose_every: int = 1
     camera_motion: str = "none"
+    size_px: tuple[int, int] = WORKING_SIZE_PX
+    flow_preset: str = "ultrafast"
 
     def __post_init__(self) -> None:
         for name, value, allowed in (("detector", self.detector, DETECTORS), ("shoulders", self.shoulders, SHOULDERS),
                                      ("tracker", self.tracker, TRACKERS),
                                      ("tracker_camera_motion", self.tracker_camera_motion,
                                       ("auto", *TRACKER_CAMERA_MOTION)),
-                                     ("camera_motion", self.camera_motion, CAMERA_MOTION)):
+                                     ("camera_motion", self.camera_motion, CAMERA_MOTION),
+                                     ("flow_preset", self.flow_preset, DIS_PRESETS)):
             if value not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {value!r}")
         if self.detect_every < 1 or self.pose_every < 1:
             raise ValueError("detect_every and pose_every must be at least 1")
+        if len(self.size_px) != 2 or min(self.size_px) < 16:
+            raise ValueError(f"size_px must be (width, height) of at least 16 px each, not {self.size_px!r}")
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> FrontEndConfig:
@@ -107,7 +116,9 @@ def create_front_end(config: FrontEndConfig, recording: Recording | None, fps: f
     if tracker_name == "recorded" and config.detect_every != 1:
         raise ValueError("recorded tracks are used on every frame: --detect-every must be 1")
     front_end = FrontEnd(detector, tracker, shoulders,
-                         FrontEndOptions(detect_every=config.detect_every, pose_every=config.pose_every,
-                                         camera_motion=config.camera_motion))
+                         FrontEndOptions(size_px=tuple(config.size_px), detect_every=config.detect_every,
+                                         pose_every=config.pose_every, camera_motion=config.camera_motion),
+                         flow=DenseFlow(DisFlowOptions(preset=config.flow_preset)))
     return front_end, {"detector": detector_name, "tracker": tracker_name, "shoulders": shoulders_name,
-                       "camera_motion": front_end.options.camera_motion}
+                       "camera_motion": front_end.options.camera_motion,
+                       "working_size": "{}x{}".format(*front_end.options.size_px), "flow_preset": config.flow_preset}

@@ -18,6 +18,7 @@ from tqdm import tqdm
 from vehicle_sdk.features import FeatureOptions, write_feature_cache
 from vehicle_sdk.perception.config import DETECTORS, SHOULDERS, TRACKERS, FrontEndConfig, create_front_end
 from vehicle_sdk.perception.detectors import DEFAULT_DETECTOR
+from vehicle_sdk.perception.flow import DIS_PRESETS, WORKING_SIZE_PX
 from vehicle_sdk.perception.pipeline import CAMERA_MOTION, STAGES, FrontEnd
 from vehicle_sdk.perception.recording import Recording, RecordingError
 from vehicle_sdk.perception.sources import FrameSource, FrameSourceError, VideoFileSource
@@ -44,6 +45,23 @@ def add_front_end_arguments(parser: argparse.ArgumentParser) -> None:
                              "theirs (a camera on a moving vehicle)")
     parser.add_argument("--detect-every", type=int, default=1, help="run the detector on every n-th frame")
     parser.add_argument("--pose-every", type=int, default=1, help="run the pose model on every n-th frame")
+    parser.add_argument("--working-size", dest="size_px", type=working_size,
+                        default="{}x{}".format(*WORKING_SIZE_PX), metavar="WxH",
+                        help="size every stage works at, features in its pixels (default %(default)s, the paper's; "
+                             "larger keeps more of far people for the flow, at about the cost of its area)")
+    parser.add_argument("--flow-preset", choices=DIS_PRESETS, default="ultrafast",
+                        help="OpenCV DIS preset of the dense flow: finer is slower (default %(default)s)")
+
+
+def working_size(text: str) -> tuple[int, int]:
+    """``"WxH"`` as (width, height) in px; argparse's type for ``--working-size``."""
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 1280x720, not {text!r}") from None
+    if width < 16 or height < 16:
+        raise argparse.ArgumentTypeError(f"a working size needs at least 16 px each way, not {text!r}")
+    return width, height
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -18,7 +18,9 @@ WORKING_SIZE_PX: tuple[int, int] = (691, 389)
 
 DisPreset = Literal["ultrafast", "fast", "medium"]
 
-_DIS_PRESETS: dict[str, int] = {
+DIS_PRESETS = ("ultrafast", "fast", "medium")
+"""The DIS presets :class:`DisFlowOptions` takes, fastest first."""
+_DIS_CODES: dict[str, int] = {
     "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
     "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
     "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
@@ -78,9 +80,9 @@ class DenseFlow:
 
     def __init__(self, options: DisFlowOptions | None = None) -> None:
         self.options = options or DisFlowOptions()
-        if self.options.preset not in _DIS_PRESETS:
-            raise ValueError(f"unknown DIS preset {self.options.preset!r}; choose from {sorted(_DIS_PRESETS)}")
-        self._dis = cv2.DISOpticalFlow_create(_DIS_PRESETS[self.options.preset])
+        if self.options.preset not in _DIS_CODES:
+            raise ValueError(f"unknown DIS preset {self.options.preset!r}; choose from {', '.join(DIS_PRESETS)}")
+        self._dis = cv2.DISOpticalFlow_create(_DIS_CODES[self.options.preset])
         self._dis.setUseSpatialPropagation(self.options.use_spatial_propagation)
 
     def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
