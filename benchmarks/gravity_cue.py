@@ -31,8 +31,7 @@ from shared_proto.imu.pipeline import process_csv
 from shared_proto.imu.recording import read_recording_csv
 from tqdm import tqdm
 from vehicle_sdk.ensemble import read_models_card
-from vehicle_sdk.evaluate_command import Truth, score_folder
-from vehicle_sdk.evaluation import Score
+from vehicle_sdk.evaluate_command import Truth
 from vehicle_sdk.features import FeatureOptions, TrackWindow, read_feature_cache, window_steps
 from vehicle_sdk.imu_window import imu_window_of_series
 from vehicle_sdk.matching.physics import bounce_distance, phone_bounce, track_bounces
@@ -40,7 +39,7 @@ from vehicle_sdk.results_file import WindowResult, read_results
 from vehicle_sdk.window import WindowSpec
 
 from cross_world import finish_report  # benchmarks/, beside this file
-from vehicle_cross_world import Located, figures, fitted
+from vehicle_cross_world import Located, figures, fitted, nearest_alone
 
 
 def gravity_physics_distances(down_mps2: np.ndarray, tracks: list[TrackWindow], fps: float) -> dict[int, float]:
@@ -76,16 +75,6 @@ def with_gravity_cue(folder: Path, results_name: str, spec: WindowSpec) -> list[
         tracks = [t for t in step.tracks if t.track_id in line.learned_distances]
         out.append(replace(line, physics_distances=gravity_physics_distances(down_mps2, tracks, spec.fps)))
     return out
-
-
-def cue_alone(scenes: Located) -> float | None:
-    """Mean accuracy N = 2..5 of the physics distances alone (each fused line's nearest by the cue)."""
-    total = Score()
-    for lines, truth in scenes:
-        total.add(score_folder([replace(r, distances=dict(r.physics_distances),
-                                        track_id=min(r.physics_distances, key=r.physics_distances.__getitem__))
-                                for r in lines if r.physics_distances], truth))
-    return total.to_json()["mean_n2_to_n5"]
 
 
 def main() -> int:
@@ -125,7 +114,7 @@ def main() -> int:
     text += "\nEach cue alone, mean N=2..5:\n\n| cue | " + " | ".join(
         f"{world} {split}" for split in ("val", "test") for world in worlds) + " |\n|---|" + "---|" * (2 * len(worlds)) + "\n"
     for cue, splits in cues.items():
-        alone = {f"{world} {split}": cue_alone(splits[split][world]) for split in ("val", "test") for world in worlds}
+        alone = {f"{world} {split}": nearest_alone(splits[split][world], "physics_distances") for split in ("val", "test") for world in worlds}
         results["rows"][f"{cue} alone"] = alone
         text += f"| {cue} | " + " | ".join("—" if v is None else f"{v:.3f}" for v in alone.values()) + " |\n"
     finish_report(text, results, started, args.report)

@@ -1,4 +1,5 @@
-"""Per-stage cost of the perception front end at 691x389 with 1, 3, 5 and 8 people, on one core.
+"""Per-stage cost of the perception front end at 691x389 (or ``--working-size``, ``--flow-preset``) with 1, 3, 5 and 8
+people, on one core.
 
     .venv/bin/python -m training.sim scene --seed 11 --people N --seconds 6 --out /work/cache/perception-bench/pN
     .venv/bin/python benchmarks/perception_stages.py /work/cache/perception-bench/p1 .../p3 .../p5 .../p8
@@ -34,6 +35,8 @@ import numpy as np  # noqa: E402
 from vehicle_sdk.perception.detectors import DEFAULT_DETECTOR, create_detector  # noqa: E402
 from vehicle_sdk.perception.detectors.recorded import RecordedDetector  # noqa: E402
 from vehicle_sdk.perception.draw import draw_front_end  # noqa: E402
+from vehicle_sdk.perception.features_command import working_size  # noqa: E402
+from vehicle_sdk.perception.flow import DIS_PRESETS, WORKING_SIZE_PX, DenseFlow, DisFlowOptions  # noqa: E402
 from vehicle_sdk.perception.pipeline import STAGES, FrontEnd, FrontEndOptions  # noqa: E402
 from vehicle_sdk.perception.recording import Recording  # noqa: E402
 from vehicle_sdk.perception.shoulders import create_shoulder_estimator  # noqa: E402
@@ -65,9 +68,10 @@ def window_survival(results: list, window_frames: int) -> float | None:
     return round(float(np.mean(fractions)), 3) if fractions else None
 
 
-def front_end(detector, fps: float, detect_every: int, pose_every: int) -> FrontEnd:
+def front_end(detector, fps: float, detect_every: int, pose_every: int, args: argparse.Namespace) -> FrontEnd:
     return FrontEnd(detector, create_tracker("bytetrack", frame_rate=fps), create_shoulder_estimator("blazepose"),
-                    FrontEndOptions(detect_every=detect_every, pose_every=pose_every))
+                    FrontEndOptions(size_px=args.working_size, detect_every=detect_every, pose_every=pose_every),
+                    flow=DenseFlow(DisFlowOptions(preset=args.flow_preset)))
 
 
 def main() -> int:
@@ -78,6 +82,9 @@ def main() -> int:
     parser.add_argument("--figure", type=Path, help="PNG of the busiest frame of the last scene (stage run)")
     parser.add_argument("--detector", choices=("movenet", "ssdlite"), default=DEFAULT_DETECTOR,
                         help=f"the detector timed and charged (default {DEFAULT_DETECTOR}, the SDK's)")
+    parser.add_argument("--working-size", type=working_size, default="{}x{}".format(*WORKING_SIZE_PX), metavar="WxH",
+                        help="the front end's working size (default %(default)s)")
+    parser.add_argument("--flow-preset", choices=DIS_PRESETS, default="ultrafast", help="DIS preset (default %(default)s)")
     args = parser.parse_args()
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     cv2.setNumThreads(1)
@@ -92,7 +99,7 @@ def main() -> int:
         recorded = RecordedDetector({i: d for i, d in truth.items() if d is not None})
         stage_ms: dict[str, list[float]] = {s: [] for s in STAGES}
         results = []
-        with front_end(recorded, recording.scene.fps, 1, 1) as pipeline:
+        with front_end(recorded, recording.scene.fps, 1, 1, args) as pipeline:
             for frame in frames:
                 result = pipeline.process(frame)
                 results.append(result)
@@ -117,12 +124,12 @@ def main() -> int:
         # stand in for the detector on its frames (the simulated people are less alike real ones than a detector
         # needs, see below), and the detector's measured median is charged on those frames, so the cost is that of
         # the real detector while recall measures only what the flow bridging loses.
-        sx, sy = 691 / recording.scene.width_px, 389 / recording.scene.height_px
+        sx, sy = args.working_size[0] / recording.scene.width_px, args.working_size[1] / recording.scene.height_px
         whole = {}
         for rate in args.rates:
             every, pose_every = (int(v) for v in rate.split(":"))
             totals, found, reference = [], 0, 0
-            with front_end(recorded, recording.scene.fps, every, pose_every) as pipeline:
+            with front_end(recorded, recording.scene.fps, every, pose_every, args) as pipeline:
                 for frame in frames:
                     result = pipeline.process(frame)
                     detected = frame.index % every == 0
@@ -144,7 +151,7 @@ def main() -> int:
         whole[f"{args.detector}_recall_on_simulated_people"] = round(found_alone / max(sum(len(d) for d in truth.values() if d is not None), 1), 3)
         superpixels = {"identities": int(len(spans)), "median_lifetime_frames": float(np.median(spans)),
                        "alive_after_150_frames": survival}
-        print(json.dumps({"scene": folder.name, "detector": args.detector, "people": people, "frames": len(frames), "stage_median_ms": medians,
+        print(json.dumps({"scene": folder.name, "detector": args.detector, "working_size": "{}x{}".format(*args.working_size), "flow_preset": args.flow_preset, "people": people, "frames": len(frames), "stage_median_ms": medians,
                           "superpixels": superpixels, "front_end": whole}), flush=True)
     return 0
 

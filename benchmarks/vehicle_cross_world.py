@@ -72,6 +72,9 @@ class Row:
     """One test world's figures under one calibration."""
 
     mean_n2_to_n5: float | None
+    pooled: float | None
+    scored_windows: int
+    six_or_more_candidates: float
     match_coverage: float
     match_accuracy: float | None
     absent_rides_fooled: float
@@ -90,7 +93,9 @@ def figures(scenes: Located, evidence: EvidenceOptions, fusion: FusionOptions | 
         sequences += labelled_sequences(out, truth)
         decisions.update(r.decision.value for r in out if truth.carrier_in(r) in r.distances)
     rates = decision_rates(sequences, evidence)
-    return Row(total.to_json()["mean_n2_to_n5"], rates.coverage, rates.match_accuracy,
+    scored = total.to_json()
+    windows = sum(scored["samples"].values())
+    return Row(scored["mean_n2_to_n5"], scored["pooled"], windows, scored["samples"]["6+"] / max(windows, 1), rates.coverage, rates.match_accuracy,
                rates.absent_ride_false_match_rate, decisions[Decision.NOT_VISIBLE.value] / max(sum(decisions.values()), 1),
                sum(s is not None for s in firsts), len(firsts))
 
@@ -102,6 +107,17 @@ def fitted(scenes: Located, fuse: bool) -> tuple[EvidenceOptions, FusionOptions 
                  for s in labelled_sequences(replay(results if fuse else learned_only(results), EvidenceOptions(),
                                                     fusion=fusion), truth)]
     return fit_evidence(sequences)[0], fusion
+
+
+def nearest_alone(scenes: Located, part: str) -> float | None:
+    """Mean accuracy N = 2..5 of one method's distances alone, each fused line's nearest by them (``part``:
+    ``learned_distances`` or ``physics_distances``; no calibration)."""
+    total = Score()
+    for lines, truth in scenes:
+        total.add(score_folder([replace(r, distances=dict(getattr(r, part)),
+                                        track_id=min(getattr(r, part), key=getattr(r, part).__getitem__))
+                                for r in lines if getattr(r, part)], truth))
+    return total.to_json()["mean_n2_to_n5"]
 
 
 def _cell(value: float | None) -> str:

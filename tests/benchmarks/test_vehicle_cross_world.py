@@ -34,3 +34,9 @@ def test_fused_lines_score_alone_and_fused_under_their_own_calibration():
     fused = vehicle_cross_world.figures(test, *vehicle_cross_world.fitted(val, fuse=True))
     assert alone.mean_n2_to_n5 == 0.0 and fused.mean_n2_to_n5 == 1.0
     assert fused.match_accuracy in (None, 1.0)
+
+
+def test_each_method_alone_is_scored_by_its_own_nearest():
+    scenes = [_scene(s, learned_right=False) for s in range(2)]
+    assert vehicle_cross_world.nearest_alone(scenes, "physics_distances") == 1.0
+    assert vehicle_cross_world.nearest_alone(scenes, "learned_distances") == 0.0
