@@ -9,8 +9,9 @@ test scene under ``--out/VARIANT`` (links to the folder's files, its own ``detec
 - ``true-ids``: the same detector-like boxes, each given the identity of the person it covers (greedy IoU ≥ 0.5 per
   frame against ``truth.json``'s identity boxes, else the recorded ids), its id-less false positives dropped, the
   ids kept (``--tracker recorded``). The boxes' jitter, misses and truncation stay; only the linking is perfect.
-- ``working-size=WxH`` or ``flow-preset=NAME``: our ByteTrack as usual, every stage at WxH (``features
-  --working-size``) or the dense flow with another DIS preset (``features --flow-preset``).
+- ``OPTION=VALUE[,OPTION=VALUE...]`` of ``features``' ``working-size``, ``flow-preset``, ``flow-scale`` and
+  ``flow-scale-below``: our ByteTrack as usual, every stage at another size, the dense flow with another DIS preset,
+  computed on frames enlarged S times, or enlarged only around people shorter than PX.
 
 Each is scored with the cue fused and ``models/matching.json``'s calibration (as ``benchmarks/vehicle_cross_world.py``
 scores the committed row), plus each method's nearest candidate alone. The windows scored can differ: a window
@@ -18,7 +19,8 @@ counts where the carrier is tracked in it.
 
     .venv/bin/python benchmarks/front_end_variants.py --world studio=/work/cache/worlds/studio \\
         --world street=/work/cache/worlds/street-test,/work/cache/worlds/street-test2 \\
-        --variant true-ids --variant working-size=1280x720 --variant flow-preset=fast --out /work/cache/worlds/variants \\
+        --variant true-ids --variant working-size=1280x720 --variant flow-preset=fast --variant flow-scale=2 \\
+        --variant flow-scale=2,flow-scale-below=150 --out /work/cache/worlds/variants \\
         --report /work/cache/worlds/variants/report.md
 
 SIMULATED.
@@ -49,6 +51,8 @@ from cross_world import finish_report, front_end  # benchmarks/, beside this fil
 from vehicle_cross_world import _cell, figures, located, nearest_alone
 
 USUAL = "ours (ByteTrack, 691x389)"
+OPTIONS = {"working-size", "flow-preset", "flow-scale", "flow-scale-below"}
+"""The ``features`` options a variant may set."""
 
 
 def with_true_ids(detections: dict[int, Detections], identities: dict[int, Detections]) -> dict[int, Detections]:
@@ -89,8 +93,9 @@ def variant_copy(scene: Path, out: Path, variant: str) -> Path:
         write_mot_detections(copy / "detections.txt", with_true_ids(detections, identities))
         command += ["--tracker", "recorded"]
     else:
-        option, value = variant.split("=", 1)
-        command += ["--tracker", "bytetrack", f"--{option}", value]
+        command += ["--tracker", "bytetrack"]
+        for option, value in (part.split("=", 1) for part in variant.split(",")):
+            command += [f"--{option}", value]
     subprocess.run(command, check=True, capture_output=True)
     return copy
 
@@ -101,14 +106,15 @@ def main() -> int:
     parser.add_argument("--world", action="append", required=True, metavar="NAME=FOLDER[,FOLDER...]",
                         help="one world's data set(s); their test_* scenes are scored")
     parser.add_argument("--variant", action="append", required=True,
-                        metavar="true-ids|working-size=WxH|flow-preset=NAME",
+                        metavar="true-ids|OPTION=VALUE[,OPTION=VALUE...]",
                         help="a front-end variant to score beside the usual one")
     parser.add_argument("--out", type=Path, required=True, help="folder for the variants' copies (outside the repository)")
     parser.add_argument("--report", type=Path, default=None, help="markdown report (and .json beside)")
     args = parser.parse_args()
     for variant in args.variant:
-        if variant != "true-ids" and variant.split("=", 1)[0] not in ("working-size", "flow-preset"):
-            parser.error(f"unknown variant {variant!r}: true-ids, working-size=WxH or flow-preset=NAME")
+        options = [part.split("=", 1)[0] for part in variant.split(",")]
+        if variant != "true-ids" and not (all("=" in part for part in variant.split(",")) and set(options) <= OPTIONS):
+            parser.error(f"unknown variant {variant!r}: true-ids, or OPTION=VALUE of {', '.join(sorted(OPTIONS))}")
     started = time.perf_counter()
     calibration = read_calibration(args.models)
     if calibration is None:

@@ -1,5 +1,5 @@
-"""Per-stage cost of the perception front end at 691x389 (or ``--working-size``, ``--flow-preset``) with 1, 3, 5 and 8
-people, on one core.
+"""Per-stage cost of the perception front end at 691x389 (or ``--working-size``, ``--flow-preset``, ``--flow-scale``) with
+1, 3, 5 and 8 people, on one core.
 
     .venv/bin/python -m training.sim scene --seed 11 --people N --seconds 6 --out /work/cache/perception-bench/pN
     .venv/bin/python benchmarks/perception_stages.py /work/cache/perception-bench/p1 .../p3 .../p5 .../p8
@@ -71,7 +71,8 @@ def window_survival(results: list, window_frames: int) -> float | None:
 def front_end(detector, fps: float, detect_every: int, pose_every: int, args: argparse.Namespace) -> FrontEnd:
     return FrontEnd(detector, create_tracker("bytetrack", frame_rate=fps), create_shoulder_estimator("blazepose"),
                     FrontEndOptions(size_px=args.working_size, detect_every=detect_every, pose_every=pose_every),
-                    flow=DenseFlow(DisFlowOptions(preset=args.flow_preset)))
+                    flow=DenseFlow(DisFlowOptions(preset=args.flow_preset, scale=args.flow_scale,
+                                                  scale_people_below_px=args.flow_scale_below)))
 
 
 def main() -> int:
@@ -85,6 +86,9 @@ def main() -> int:
     parser.add_argument("--working-size", type=working_size, default="{}x{}".format(*WORKING_SIZE_PX), metavar="WxH",
                         help="the front end's working size (default %(default)s)")
     parser.add_argument("--flow-preset", choices=DIS_PRESETS, default="ultrafast", help="DIS preset (default %(default)s)")
+    parser.add_argument("--flow-scale", type=float, default=1.0, help="the flow's enlargement (default %(default)s)")
+    parser.add_argument("--flow-scale-below", type=float, default=None, metavar="PX",
+                        help="enlarge only around people shorter than PX (default: the whole frame)")
     args = parser.parse_args()
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     cv2.setNumThreads(1)
@@ -151,7 +155,7 @@ def main() -> int:
         whole[f"{args.detector}_recall_on_simulated_people"] = round(found_alone / max(sum(len(d) for d in truth.values() if d is not None), 1), 3)
         superpixels = {"identities": int(len(spans)), "median_lifetime_frames": float(np.median(spans)),
                        "alive_after_150_frames": survival}
-        print(json.dumps({"scene": folder.name, "detector": args.detector, "working_size": "{}x{}".format(*args.working_size), "flow_preset": args.flow_preset, "people": people, "frames": len(frames), "stage_median_ms": medians,
+        print(json.dumps({"scene": folder.name, "detector": args.detector, "working_size": "{}x{}".format(*args.working_size), "flow_preset": args.flow_preset, "flow_scale": args.flow_scale, "flow_scale_below": args.flow_scale_below, "people": people, "frames": len(frames), "stage_median_ms": medians,
                           "superpixels": superpixels, "front_end": whole}), flush=True)
     return 0
 

@@ -102,7 +102,8 @@ def test_a_real_recording_without_detections_runs_the_sdks_own_models(tmp_path: 
     assert main(["features", str(folder), "--window", "20", "--stride", "5", "--quiet"]) == 0
     cache = read_feature_cache(folder / "features.npz")
     assert cache.meta["stages"] == {"detector": "movenet", "tracker": "bytetrack", "shoulders": "blazepose",
-                                   "camera_motion": "none", "working_size": "691x389", "flow_preset": "ultrafast"}
+                                   "camera_motion": "none", "working_size": "691x389", "flow_preset": "ultrafast",
+                                   "flow_scale": "1"}
     assert len(cache.windows) >= 2
     assert any((w.k != 0).any() and len(w.v) > 0 for w in cache.windows)
 

@@ -30,6 +30,35 @@ def test_a_known_translation_is_recovered_in_pixels_per_frame(preset: str) -> No
     np.testing.assert_allclose(np.median(interior, axis=0), [3.0, -2.0], atol=0.3)
 
 
+
+@pytest.mark.parametrize("scale", [1.5, 2.0])
+def test_an_enlarged_flow_comes_back_at_the_frames_size_in_their_pixels(scale: float) -> None:
+    prev = _texture()
+    flow = DenseFlow(DisFlowOptions(scale=scale)).compute(prev, _shift(prev, 3.0, -2.0))
+    assert flow.shape == (120, 160, 2) and flow.dtype == np.float32
+    np.testing.assert_allclose(np.median(flow[20:-20, 20:-20].reshape(-1, 2), axis=0), [3.0, -2.0], atol=0.3)
+    for bad in (0.5, 5.0, float("nan")):
+        with pytest.raises(ValueError, match="scale"):
+            DisFlowOptions(scale=bad)
+
+
+def test_only_small_people_get_the_enlarged_flow() -> None:
+    background, block = _texture(), _texture(40, 20, seed=3)
+    prev, gray = background.copy(), background.copy()
+    prev[40:80, 60:80] = block
+    gray[40:80, 63:83] = block  # the block moved 3 px to the right
+    plain = DenseFlow().compute(prev, gray)
+    options = DisFlowOptions(scale=2.0, scale_people_below_px=50)
+    box = np.array([[60.0, 40, 80, 80]])
+    refined = DenseFlow(options).compute(prev, gray, box)
+    np.testing.assert_array_equal(DenseFlow(options).compute(prev, gray), plain)  # nobody: the plain field
+    np.testing.assert_array_equal(DenseFlow(options).compute(prev, gray, box * [1, 0.5, 1, 2]), plain)  # too tall
+    assert not np.array_equal(refined[30:90, 55:85], plain[30:90, 55:85])
+    np.testing.assert_array_equal(refined[:25], plain[:25])  # outside the grown box the frame's own flow stays
+    np.testing.assert_allclose(np.median(refined[45:75, 64:76].reshape(-1, 2), axis=0), [3.0, 0.0], atol=0.5)
+    with pytest.raises(ValueError, match="scale_people_below_px"):
+        DisFlowOptions(scale=2.0, scale_people_below_px=0)
+
 def test_identical_frames_give_zero_flow_and_bgr_is_accepted() -> None:
     gray = _texture()
     bgr = cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)

@@ -1,8 +1,8 @@
 """What the front end is built from: :class:`FrontEndConfig` (plain values) and :func:`create_front_end`.
 
 The commands' ``--detector``/``--shoulders``/``--tracker``/``--tracker-camera-motion``/``--detect-every``/
-``--pose-every``/``--camera-motion``/``--working-size``/``--flow-preset`` options are one :class:`FrontEndConfig`
-(:meth:`FrontEndConfig.from_args`); :class:`vehicle_sdk.Vehicle` takes one in its options.
+``--pose-every``/``--camera-motion``/``--working-size``/``--flow-preset``/``--flow-scale`` options are one
+:class:`FrontEndConfig` (:meth:`FrontEndConfig.from_args`); :class:`vehicle_sdk.Vehicle` takes one in its options.
 """
 
 from __future__ import annotations
@@ -45,6 +45,9 @@ class FrontEndConfig:
         size_px: (width, height) every stage works at and the features are in (default the paper's 691x389;
             a larger size keeps more of a far person's pixels for the flow, at about the cost of its area).
         flow_preset: OpenCV DIS's preset ("ultrafast", "fast" or "medium"; docs/perception.md, "Dense optical flow").
+        flow_scale: the flow is computed on frames enlarged by this factor (1–4) and returned at the working size.
+        flow_scale_below_px: with ``flow_scale`` > 1, enlarge only crops around people shorter than this (working
+            px), the rest at the working size; None enlarges the whole frame.
     """
 
     detector: str = "auto"
@@ -57,6 +60,8 @@ class FrontEndConfig:
     camera_motion: str = "none"
     size_px: tuple[int, int] = WORKING_SIZE_PX
     flow_preset: str = "ultrafast"
+    flow_scale: float = 1.0
+    flow_scale_below_px: float | None = None
 
     def __post_init__(self) -> None:
         for name, value, allowed in (("detector", self.detector, DETECTORS), ("shoulders", self.shoulders, SHOULDERS),
@@ -71,6 +76,12 @@ class FrontEndConfig:
             raise ValueError("detect_every and pose_every must be at least 1")
         if len(self.size_px) != 2 or min(self.size_px) < 16:
             raise ValueError(f"size_px must be (width, height) of at least 16 px each, not {self.size_px!r}")
+        self.flow_options()  # raises for a scale out of range
+
+    def flow_options(self) -> DisFlowOptions:
+        """The dense flow's settings."""
+        return DisFlowOptions(preset=self.flow_preset, scale=self.flow_scale,  # type: ignore[arg-type]
+                              scale_people_below_px=self.flow_scale_below_px)
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> FrontEndConfig:
@@ -118,7 +129,9 @@ def create_front_end(config: FrontEndConfig, recording: Recording | None, fps: f
     front_end = FrontEnd(detector, tracker, shoulders,
                          FrontEndOptions(size_px=tuple(config.size_px), detect_every=config.detect_every,
                                          pose_every=config.pose_every, camera_motion=config.camera_motion),
-                         flow=DenseFlow(DisFlowOptions(preset=config.flow_preset)))
+                         flow=DenseFlow(config.flow_options()))
     return front_end, {"detector": detector_name, "tracker": tracker_name, "shoulders": shoulders_name,
                        "camera_motion": front_end.options.camera_motion,
-                       "working_size": "{}x{}".format(*front_end.options.size_px), "flow_preset": config.flow_preset}
+                       "working_size": "{}x{}".format(*front_end.options.size_px), "flow_preset": config.flow_preset,
+                       "flow_scale": f"{config.flow_scale:g}"
+                       + ("" if config.flow_scale_below_px is None else f" below {config.flow_scale_below_px:g} px")}

@@ -51,6 +51,11 @@ def add_front_end_arguments(parser: argparse.ArgumentParser) -> None:
                              "larger keeps more of far people for the flow, at about the cost of its area)")
     parser.add_argument("--flow-preset", choices=DIS_PRESETS, default="ultrafast",
                         help="OpenCV DIS preset of the dense flow: finer is slower (default %(default)s)")
+    parser.add_argument("--flow-scale", type=float, default=1.0,
+                        help="compute the flow on frames enlarged by this factor, 1 to 4 (default %(default)s)")
+    parser.add_argument("--flow-scale-below", dest="flow_scale_below_px", type=float, default=None, metavar="PX",
+                        help="with --flow-scale: enlarge only crops around people shorter than PX working pixels "
+                             "(default: the whole frame)")
 
 
 def working_size(text: str) -> tuple[int, int]:

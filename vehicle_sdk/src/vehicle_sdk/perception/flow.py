@@ -7,6 +7,7 @@ arrays, so the temporal superpixels and the simulator's baselines never see whic
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Protocol, runtime_checkable
 
@@ -35,12 +36,14 @@ class FlowError(ValueError):
 class FlowBackend(Protocol):
     """Anything that turns two grey frames into a dense flow field."""
 
-    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray, people_xyxy_px: np.ndarray | None = None) -> np.ndarray:
         """Flow from ``prev_gray`` to ``gray``.
 
         Args:
             prev_gray: uint8 [H, W], the earlier frame.
             gray: uint8 [H, W], the later frame, same shape.
+            people_xyxy_px: float [P, 4] or None, where people were in ``prev_gray`` (a backend may spend more
+                on them; it may also ignore them).
 
         Returns:
             float32 [H, W, 2]: (dx, dy) in pixels per frame at each pixel of ``prev_gray``.
@@ -58,7 +61,26 @@ class DisFlowOptions:
 
     preset: DisPreset = "ultrafast"
     use_spatial_propagation: bool = True
+    scale: float = 1.0
+    """Compute the flow on both frames enlarged by this factor and return it at their own size, in their pixels:
+    DIS's patches are 8 px, so a far person 30–60 px tall gets more of them (docs/perception.md, "Working size and
+    flow preset"). Costs about the enlarged area."""
+    scale_people_below_px: float | None = None
+    """With ``scale`` > 1: enlarge only a crop around each person shorter than this (px; the boxes passed to
+    :meth:`DenseFlow.compute`), the rest of the frame at its own size. None: the whole frame."""
 
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.scale) and 1.0 <= self.scale <= 4.0):
+            raise ValueError(f"the flow's scale must be within 1 to 4, not {self.scale!r}")
+        if self.scale_people_below_px is not None and not self.scale_people_below_px > 0:
+            raise ValueError(f"scale_people_below_px must be positive or None, not {self.scale_people_below_px!r}")
+
+
+CROP_MARGIN = 0.5
+"""A person's crop reaches this fraction of the box's size beyond it on each side (DIS needs context)."""
+PASTE_MARGIN = 0.25
+"""Of that crop's flow, only the box grown by this fraction on each side replaces the frame's (away from the crop's
+edges, where DIS has least to go on)."""
 
 def as_gray(frame: np.ndarray) -> np.ndarray:
     """uint8 [H, W] grey image from a uint8 [H, W] grey or [H, W, 3] BGR frame."""
@@ -85,11 +107,13 @@ class DenseFlow:
         self._dis = cv2.DISOpticalFlow_create(_DIS_CODES[self.options.preset])
         self._dis.setUseSpatialPropagation(self.options.use_spatial_propagation)
 
-    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray, people_xyxy_px: np.ndarray | None = None) -> np.ndarray:
         """Flow from ``prev_gray`` to ``gray``: float32 [H, W, 2], (dx, dy) pixels per frame.
 
         Both inputs are uint8 [H, W] (a [H, W, 3] BGR frame is converted to grey). Frames smaller than
-        DIS's patch size (8 px) give a zero field rather than an OpenCV assertion.
+        DIS's patch size (8 px) give a zero field rather than an OpenCV assertion. ``people_xyxy_px`` [P, 4] (where
+        people were in ``prev_gray``) are read only with ``scale_people_below_px`` set: each box shorter than that
+        gets its crop's flow at ``scale``.
         """
         prev_gray, gray = as_gray(prev_gray), as_gray(gray)
         if prev_gray.shape != gray.shape:
@@ -97,8 +121,47 @@ class DenseFlow:
         height, width = gray.shape
         if height < 8 or width < 8:
             return np.zeros((height, width, 2), np.float32)
-        flow = self._dis.calc(np.ascontiguousarray(prev_gray), np.ascontiguousarray(gray), None)
+        scale, below = self.options.scale, self.options.scale_people_below_px
+        if scale == 1.0 or below is None:
+            return self._enlarged(prev_gray, gray, scale)
+        flow = self._enlarged(prev_gray, gray, 1.0)
+        if people_xyxy_px is None:
+            return flow
+        for x0, y0, x1, y1 in np.asarray(people_xyxy_px, np.float64).reshape(-1, 4):
+            box_w, box_h = x1 - x0, y1 - y0
+            if not (np.isfinite([x0, y0, x1, y1]).all() and 0 < box_h < below and box_w > 0):
+                continue
+            crop = _grown(x0, y0, x1, y1, CROP_MARGIN, width, height)
+            paste = _grown(x0, y0, x1, y1, PASTE_MARGIN, width, height)
+            cx0, cy0, cx1, cy1 = crop
+            if cx1 - cx0 < 8 or cy1 - cy0 < 8:
+                continue
+            part = self._enlarged(prev_gray[cy0:cy1, cx0:cx1], gray[cy0:cy1, cx0:cx1], scale)
+            px0, py0, px1, py1 = paste
+            flow[py0:py1, px0:px1] = part[py0 - cy0 : py1 - cy0, px0 - cx0 : px1 - cx0]
+        return flow
+
+    def _enlarged(self, prev_gray: np.ndarray, gray: np.ndarray, scale: float) -> np.ndarray:
+        """DIS on both images enlarged by ``scale``, returned at their size in their pixels."""
+        height, width = gray.shape
+        if scale == 1.0:
+            flow = self._dis.calc(np.ascontiguousarray(prev_gray), np.ascontiguousarray(gray), None)
+            return flow.astype(np.float32, copy=False)
+        enlarged = (int(round(width * scale)), int(round(height * scale)))
+        flow = self._dis.calc(cv2.resize(prev_gray, enlarged, interpolation=cv2.INTER_LINEAR),
+                              cv2.resize(gray, enlarged, interpolation=cv2.INTER_LINEAR), None)
+        flow = cv2.resize(flow, (width, height), interpolation=cv2.INTER_AREA)
+        flow[..., 0] *= width / enlarged[0]
+        flow[..., 1] *= height / enlarged[1]
         return flow.astype(np.float32, copy=False)
+
+
+def _grown(x0: float, y0: float, x1: float, y1: float, margin: float, width: int, height: int) -> tuple[int, int, int, int]:
+    """The box grown by ``margin`` of its own size on each side, in whole pixels within a ``width`` x ``height``
+    frame (x0, y0, x1, y1; the end exclusive)."""
+    grow_x, grow_y = margin * (x1 - x0), margin * (y1 - y0)
+    return (max(0, int(np.floor(x0 - grow_x))), max(0, int(np.floor(y0 - grow_y))),
+            min(width, int(np.ceil(x1 + grow_x))), min(height, int(np.ceil(y1 + grow_y))))
 
 
 def resize_to_working(frame: np.ndarray, size_px: tuple[int, int] = WORKING_SIZE_PX) -> np.ndarray:

@@ -136,7 +136,8 @@ class FrontEnd:
         working = Frame(frame.index, frame.utc_ns, image)
         lap("resize")
 
-        flow = self.flow.compute(self._previous_gray, gray) if self._previous_gray is not None else None
+        flow = (self.flow.compute(self._previous_gray, gray, self._previous_detections.xyxy_px)
+                if self._previous_gray is not None else None)
         lap("flow")
 
         if index % self.options.detect_every == 0 or flow is None:
