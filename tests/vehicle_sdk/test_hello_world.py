@@ -140,7 +140,7 @@ def test_options_are_frozen_and_checked_when_made(tmp_path):
         FrontEndConfig(detector="hog")
     with pytest.raises(ValueError, match="at least 1"):
         FrontEndConfig(detect_every=0)
-    with pytest.raises(ValueError, match="size_px"):
+    with pytest.raises(ValueError, match="--working-size"):
         FrontEndConfig(size_px=(1280,))
     options = VehicleOptions(key_file=str(tmp_path / "v.keys"), booking_keys="rdzv-booking-v1:x", rides=["r"])
     assert options.key_file == tmp_path / "v.keys" and options.booking_keys == ("rdzv-booking-v1:x",)

@@ -48,16 +48,29 @@ def test_only_small_people_get_the_enlarged_flow() -> None:
     prev[40:80, 60:80] = block
     gray[40:80, 63:83] = block  # the block moved 3 px to the right
     plain = DenseFlow().compute(prev, gray)
-    options = DisFlowOptions(scale=2.0, scale_people_below_px=50)
+    flow = DenseFlow(DisFlowOptions(scale=2.0, scale_people_below_px=50))
     box = np.array([[60.0, 40, 80, 80]])
-    refined = DenseFlow(options).compute(prev, gray, box)
-    np.testing.assert_array_equal(DenseFlow(options).compute(prev, gray), plain)  # nobody: the plain field
-    np.testing.assert_array_equal(DenseFlow(options).compute(prev, gray, box * [1, 0.5, 1, 2]), plain)  # too tall
+    refined = flow.compute_around_people(prev, gray, box)
+    np.testing.assert_array_equal(flow.compute(prev, gray), plain)  # nobody given: the frame's own flow
+    np.testing.assert_array_equal(flow.compute_around_people(prev, gray, box * [1, 0.5, 1, 2]), plain)  # too tall
     assert not np.array_equal(refined[30:90, 55:85], plain[30:90, 55:85])
     np.testing.assert_array_equal(refined[:25], plain[:25])  # outside the grown box the frame's own flow stays
     np.testing.assert_allclose(np.median(refined[45:75, 64:76].reshape(-1, 2), axis=0), [3.0, 0.0], atol=0.5)
-    with pytest.raises(ValueError, match="scale_people_below_px"):
-        DisFlowOptions(scale=2.0, scale_people_below_px=0)
+
+
+def test_tiny_boxes_or_boxes_out_of_the_frame_neither_fail_nor_touch_the_rest() -> None:
+    prev = _texture()
+    gray = _shift(prev, 1.0, 0.0)
+    plain = DenseFlow().compute(prev, gray)
+    flow = DenseFlow(DisFlowOptions(scale=1.2, scale_people_below_px=60))
+    boxes = np.array([[100.0, 100, 104, 104], [-4, -4, 4, 4], [np.nan, 0, 10, 10], [50, 50, 40, 60], [150, 110, 400, 300]])
+    out = flow.compute_around_people(prev, gray, boxes)
+    assert out.shape == plain.shape and np.isfinite(out).all()
+    np.testing.assert_array_equal(out[20:90, 20:90], plain[20:90, 20:90])  # away from every box
+    for bad in ({"scale": 2.0, "scale_people_below_px": 0}, {"scale": 1.0, "scale_people_below_px": 60}):
+        with pytest.raises(ValueError, match="--flow-scale-below"):
+            DisFlowOptions(**bad)
+
 
 def test_identical_frames_give_zero_flow_and_bgr_is_accepted() -> None:
     gray = _texture()

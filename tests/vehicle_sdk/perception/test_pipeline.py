@@ -108,3 +108,48 @@ def test_a_tracker_that_sees_frames_gets_the_working_image_and_the_flow_before_e
         for i, image in enumerate(frames):
             front_end.process(Frame(i, i, image))
     assert tracker.seen == [((389, 691, 3), False)] + [((389, 691, 3), True)] * 3
+
+
+class _PeopleSpy:
+    """A flow backend that records the boxes it is given with each pair of frames."""
+
+    def __init__(self) -> None:
+        self.calls: list[np.ndarray] = []
+
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
+        raise AssertionError("a backend that sees people is asked around them")
+
+    def compute_around_people(self, prev_gray: np.ndarray, gray: np.ndarray, people_xyxy_px: np.ndarray) -> np.ndarray:
+        self.calls.append(np.array(people_xyxy_px, copy=True))
+        return np.zeros((*gray.shape, 2), np.float32)
+
+
+class _PlainFlow:
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
+        return np.zeros((*gray.shape, 2), np.float32)
+
+
+@pytest.mark.parametrize("detect_every", [1, 3])
+def test_a_flow_that_sees_people_gets_the_previous_frames_boxes_in_working_pixels(detect_every: int) -> None:
+    frames, boxes = moving_block_frames(7, size_px=(960, 540), start_xy=(300, 150), velocity_px=(4, 0))
+    spy = _PeopleSpy()
+    front_end = FrontEnd(RecordedDetector(_recorded(boxes, track_id=-1)), ByteTracker(), KeepShoulders(),
+                         FrontEndOptions(detect_every=detect_every), flow=spy)
+    with front_end:
+        for i, image in enumerate(frames):
+            front_end.process(Frame(i, 1_000 * i, image))
+    scale = np.array([691 / 960, 389 / 540, 691 / 960, 389 / 540])
+    assert len(spy.calls) == 6  # every frame but the first
+    for frame, given in enumerate(spy.calls):
+        if frame % detect_every == 0:  # the previous frame was a detector frame: its boxes as detected
+            np.testing.assert_allclose(given[0], boxes[frame] * scale, rtol=1e-5)
+        else:  # bridged frames carry the last detections by the (zero) flow
+            np.testing.assert_allclose(given[0], boxes[frame - frame % detect_every] * scale, rtol=1e-5)
+
+
+def test_a_plain_flow_backend_still_works() -> None:
+    frames, boxes = moving_block_frames(4)
+    front_end = FrontEnd(RecordedDetector(_recorded(boxes)), RecordedTracks(), KeepShoulders(), flow=_PlainFlow())
+    with front_end:
+        results = [front_end.process(Frame(i, 1_000 * i, image)) for i, image in enumerate(frames)]
+    assert len(results) == 4 and "flow" in results[1].stage_ms

@@ -74,8 +74,9 @@ class FrontEndConfig:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {value!r}")
         if self.detect_every < 1 or self.pose_every < 1:
             raise ValueError("detect_every and pose_every must be at least 1")
-        if len(self.size_px) != 2 or min(self.size_px) < 16:
-            raise ValueError(f"size_px must be (width, height) of at least 16 px each, not {self.size_px!r}")
+        if len(self.size_px) != 2 or not all(isinstance(v, int) and v >= 16 for v in self.size_px):
+            raise ValueError(f"the working size (--working-size) must be whole pixels, at least 16 each way, "
+                             f"not {self.size_px!r}")
         self.flow_options()  # raises for a scale out of range
 
     def flow_options(self) -> DisFlowOptions:

@@ -8,6 +8,7 @@ arrays, so the temporal superpixels and the simulator's baselines never see whic
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Literal, Protocol, runtime_checkable
 
@@ -36,18 +37,26 @@ class FlowError(ValueError):
 class FlowBackend(Protocol):
     """Anything that turns two grey frames into a dense flow field."""
 
-    def compute(self, prev_gray: np.ndarray, gray: np.ndarray, people_xyxy_px: np.ndarray | None = None) -> np.ndarray:
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
         """Flow from ``prev_gray`` to ``gray``.
 
         Args:
             prev_gray: uint8 [H, W], the earlier frame.
             gray: uint8 [H, W], the later frame, same shape.
-            people_xyxy_px: float [P, 4] or None, where people were in ``prev_gray`` (a backend may spend more
-                on them; it may also ignore them).
 
         Returns:
             float32 [H, W, 2]: (dx, dy) in pixels per frame at each pixel of ``prev_gray``.
         """
+        ...
+
+
+@runtime_checkable
+class SeesPeople(Protocol):
+    """A flow backend that spends more on where people are; the front end gives it the previous frame's boxes."""
+
+    def compute_around_people(self, prev_gray: np.ndarray, gray: np.ndarray, people_xyxy_px: np.ndarray) -> np.ndarray:
+        """As :meth:`FlowBackend.compute`; ``people_xyxy_px`` float [P, 4] are where people were in ``prev_gray``
+        (the frame's own pixels)."""
         ...
 
 
@@ -67,20 +76,29 @@ class DisFlowOptions:
     flow preset"). Costs about the enlarged area."""
     scale_people_below_px: float | None = None
     """With ``scale`` > 1: enlarge only a crop around each person shorter than this (px; the boxes passed to
-    :meth:`DenseFlow.compute`), the rest of the frame at its own size. None: the whole frame."""
+    :meth:`DenseFlow.compute_around_people`), the rest of the frame at its own size. None: the whole frame."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.scale) and 1.0 <= self.scale <= 4.0):
-            raise ValueError(f"the flow's scale must be within 1 to 4, not {self.scale!r}")
-        if self.scale_people_below_px is not None and not self.scale_people_below_px > 0:
-            raise ValueError(f"scale_people_below_px must be positive or None, not {self.scale_people_below_px!r}")
+            raise ValueError(f"the flow's scale (--flow-scale) must be within 1 to 4, not {self.scale!r}")
+        if self.scale_people_below_px is not None and not (self.scale_people_below_px > 0 and self.scale > 1.0):
+            raise ValueError("enlarging only around people (--flow-scale-below) needs a positive height and a flow "
+                             f"scale above 1, not {self.scale_people_below_px!r} at scale {self.scale!r}")
 
 
+MIN_SIDE_PX = 12
+"""DIS asserts on images whose sides are both 8–11 px (its patch is 8): anything under this on a side gets no flow
+of its own (a zero field, or the frame's flow for a person's crop)."""
 CROP_MARGIN = 0.5
 """A person's crop reaches this fraction of the box's size beyond it on each side (DIS needs context)."""
+CROP_STEP_PX = 16
+"""Crops' sides are whole multiples of this (so a few DIS instances serve every crop)."""
+CROP_INSTANCES = 64
+"""DIS instances kept for crop sizes, the most recently used."""
 PASTE_MARGIN = 0.25
 """Of that crop's flow, only the box grown by this fraction on each side replaces the frame's (away from the crop's
 edges, where DIS has least to go on)."""
+
 
 def as_gray(frame: np.ndarray) -> np.ndarray:
     """uint8 [H, W] grey image from a uint8 [H, W] grey or [H, W, 3] BGR frame."""
@@ -104,56 +122,92 @@ class DenseFlow:
         self.options = options or DisFlowOptions()
         if self.options.preset not in _DIS_CODES:
             raise ValueError(f"unknown DIS preset {self.options.preset!r}; choose from {', '.join(DIS_PRESETS)}")
-        self._dis = cv2.DISOpticalFlow_create(_DIS_CODES[self.options.preset])
-        self._dis.setUseSpatialPropagation(self.options.use_spatial_propagation)
+        self._dis = self._create()
+        # DIS keeps buffers for the image size it last saw: a full frame after a crop re-allocated them (about 70 ms a
+        # frame here, against 5 ms for the flow itself), and crops of ever new sizes cost 1-2 ms each against
+        # 0.2 ms. So crops are cut to sizes in steps of CROP_STEP_PX, each size with its own instance.
+        self._crop_dis: OrderedDict[tuple[int, int], cv2.DISOpticalFlow] = OrderedDict()
 
-    def compute(self, prev_gray: np.ndarray, gray: np.ndarray, people_xyxy_px: np.ndarray | None = None) -> np.ndarray:
+    def _create(self) -> cv2.DISOpticalFlow:
+        dis = cv2.DISOpticalFlow_create(_DIS_CODES[self.options.preset])
+        dis.setUseSpatialPropagation(self.options.use_spatial_propagation)
+        return dis
+
+    def compute(self, prev_gray: np.ndarray, gray: np.ndarray) -> np.ndarray:
         """Flow from ``prev_gray`` to ``gray``: float32 [H, W, 2], (dx, dy) pixels per frame.
 
-        Both inputs are uint8 [H, W] (a [H, W, 3] BGR frame is converted to grey). Frames smaller than
-        DIS's patch size (8 px) give a zero field rather than an OpenCV assertion. ``people_xyxy_px`` [P, 4] (where
-        people were in ``prev_gray``) are read only with ``scale_people_below_px`` set: each box shorter than that
-        gets its crop's flow at ``scale``.
+        Both inputs are uint8 [H, W] (a [H, W, 3] BGR frame is converted to grey). Frames under
+        :data:`MIN_SIDE_PX` on a side give a zero field rather than an OpenCV assertion. With ``scale`` > 1 the
+        whole frame is enlarged, unless ``scale_people_below_px`` is set: then only
+        :meth:`compute_around_people` enlarges anything.
         """
+        return self.compute_around_people(prev_gray, gray, np.zeros((0, 4)))
+
+    def compute_around_people(self, prev_gray: np.ndarray, gray: np.ndarray, people_xyxy_px: np.ndarray) -> np.ndarray:
+        """:meth:`compute`; with ``scale_people_below_px`` set, each box of ``people_xyxy_px`` [P, 4] (where people
+        were in ``prev_gray``) shorter than that then gets its crop's flow at ``scale`` (the crop grown by
+        :data:`CROP_MARGIN`, pasted within :data:`PASTE_MARGIN`). Boxes that are not finite or empty, and crops
+        under :data:`MIN_SIDE_PX` on a side, keep the frame's flow."""
         prev_gray, gray = as_gray(prev_gray), as_gray(gray)
         if prev_gray.shape != gray.shape:
             raise FlowError(f"frame shapes differ: {prev_gray.shape} vs {gray.shape}")
         height, width = gray.shape
-        if height < 8 or width < 8:
+        if min(height, width) < MIN_SIDE_PX:
             return np.zeros((height, width, 2), np.float32)
-        scale, below = self.options.scale, self.options.scale_people_below_px
-        if scale == 1.0 or below is None:
-            return self._enlarged(prev_gray, gray, scale)
-        flow = self._enlarged(prev_gray, gray, 1.0)
-        if people_xyxy_px is None:
+        below = self.options.scale_people_below_px
+        flow = self._enlarged(self._dis, prev_gray, gray, self.options.scale if below is None else 1.0)
+        if below is None:
             return flow
         for x0, y0, x1, y1 in np.asarray(people_xyxy_px, np.float64).reshape(-1, 4):
-            box_w, box_h = x1 - x0, y1 - y0
-            if not (np.isfinite([x0, y0, x1, y1]).all() and 0 < box_h < below and box_w > 0):
+            if not (np.isfinite([x0, y0, x1, y1]).all() and 0 < y1 - y0 < below and x1 > x0):
                 continue
-            crop = _grown(x0, y0, x1, y1, CROP_MARGIN, width, height)
-            paste = _grown(x0, y0, x1, y1, PASTE_MARGIN, width, height)
-            cx0, cy0, cx1, cy1 = crop
-            if cx1 - cx0 < 8 or cy1 - cy0 < 8:
+            cx0, cy0, cx1, cy1 = _stepped(_grown(x0, y0, x1, y1, CROP_MARGIN, width, height), width, height)
+            if min(cx1 - cx0, cy1 - cy0) < MIN_SIDE_PX:
                 continue
-            part = self._enlarged(prev_gray[cy0:cy1, cx0:cx1], gray[cy0:cy1, cx0:cx1], scale)
-            px0, py0, px1, py1 = paste
+            part = self._enlarged(self._crop_instance(cx1 - cx0, cy1 - cy0), prev_gray[cy0:cy1, cx0:cx1],
+                                  gray[cy0:cy1, cx0:cx1], self.options.scale)
+            px0, py0, px1, py1 = _grown(x0, y0, x1, y1, PASTE_MARGIN, width, height)
             flow[py0:py1, px0:px1] = part[py0 - cy0 : py1 - cy0, px0 - cx0 : px1 - cx0]
         return flow
 
-    def _enlarged(self, prev_gray: np.ndarray, gray: np.ndarray, scale: float) -> np.ndarray:
-        """DIS on both images enlarged by ``scale``, returned at their size in their pixels."""
+    def _crop_instance(self, width: int, height: int) -> cv2.DISOpticalFlow:
+        """The DIS instance for crops of this size (the :data:`CROP_INSTANCES` most recently used are kept)."""
+        key = (width, height)
+        if key in self._crop_dis:
+            self._crop_dis.move_to_end(key)
+        else:
+            self._crop_dis[key] = self._create()
+            if len(self._crop_dis) > CROP_INSTANCES:
+                self._crop_dis.popitem(last=False)
+        return self._crop_dis[key]
+
+    @staticmethod
+    def _enlarged(dis: cv2.DISOpticalFlow, prev_gray: np.ndarray, gray: np.ndarray, scale: float) -> np.ndarray:
+        """``dis`` on both images enlarged by ``scale``, returned at their size in their pixels."""
         height, width = gray.shape
         if scale == 1.0:
-            flow = self._dis.calc(np.ascontiguousarray(prev_gray), np.ascontiguousarray(gray), None)
+            flow = dis.calc(np.ascontiguousarray(prev_gray), np.ascontiguousarray(gray), None)
             return flow.astype(np.float32, copy=False)
         enlarged = (int(round(width * scale)), int(round(height * scale)))
-        flow = self._dis.calc(cv2.resize(prev_gray, enlarged, interpolation=cv2.INTER_LINEAR),
+        flow = dis.calc(cv2.resize(prev_gray, enlarged, interpolation=cv2.INTER_LINEAR),
                               cv2.resize(gray, enlarged, interpolation=cv2.INTER_LINEAR), None)
         flow = cv2.resize(flow, (width, height), interpolation=cv2.INTER_AREA)
         flow[..., 0] *= width / enlarged[0]
         flow[..., 1] *= height / enlarged[1]
         return flow.astype(np.float32, copy=False)
+
+
+def _stepped(box: tuple[int, int, int, int], width: int, height: int) -> tuple[int, int, int, int]:
+    """``box`` (x0, y0, x1, y1, end exclusive) grown to sides that are whole multiples of :data:`CROP_STEP_PX`,
+    moved back inside the ``width`` x ``height`` frame where it can be (else cut at its edge)."""
+    x0, y0, x1, y1 = box
+    out = []
+    for start, end, limit in ((x0, x1, width), (y0, y1, height)):
+        side = min(limit, -(-(end - start) // CROP_STEP_PX) * CROP_STEP_PX)
+        start = max(0, min(start, limit - side))
+        out.append((start, start + side))
+    (x0, x1), (y0, y1) = out
+    return x0, y0, x1, y1
 
 
 def _grown(x0: float, y0: float, x1: float, y1: float, margin: float, width: int, height: int) -> tuple[int, int, int, int]:

@@ -1,9 +1,9 @@
 """The perception front end: frame in, tracked people with shoulders and superpixel flows out.
 
-    frame (any size) -> working size (691x389) -> person detector (every ``detect_every`` frames; between
+    frame (any size) -> working size (691x389 by default) -> person detector (every ``detect_every`` frames; between
     them the last detections are carried by the flow) -> tracker -> shoulders (each track every ``pose_every``
     frames, tracks taking turns; between turns a track keeps its shoulders' offsets from the box centre)
-    -> DIS flow -> temporal superpixels per track
+    -> DIS flow (given the previous frame's boxes when it spends more on people) -> temporal superpixels per track
 
 Each stage is a protocol (see its module), so tests and recordings can swap any of them. Every frame's
 output is also appended to a :class:`~vehicle_sdk.features.PerceptionLog`, which
@@ -22,7 +22,7 @@ import numpy as np
 from vehicle_sdk.features import PerceptionLog, PerceptionLogBuilder
 from vehicle_sdk.perception.camera_motion import background_flow, compensate
 from vehicle_sdk.perception.detectors import PersonDetector
-from vehicle_sdk.perception.flow import WORKING_SIZE_PX, DenseFlow, FlowBackend, resize_to_working
+from vehicle_sdk.perception.flow import WORKING_SIZE_PX, DenseFlow, FlowBackend, SeesPeople, resize_to_working
 from vehicle_sdk.perception.shoulders import ShoulderEstimator
 from vehicle_sdk.perception.trackers import SeesFrames, Tracker
 from vehicle_sdk.perception.tsp import SuperpixelFrame, TemporalSuperpixels
@@ -136,8 +136,12 @@ class FrontEnd:
         working = Frame(frame.index, frame.utc_ns, image)
         lap("resize")
 
-        flow = (self.flow.compute(self._previous_gray, gray, self._previous_detections.xyxy_px)
-                if self._previous_gray is not None else None)
+        if self._previous_gray is None:
+            flow = None
+        elif isinstance(self.flow, SeesPeople):
+            flow = self.flow.compute_around_people(self._previous_gray, gray, self._previous_detections.xyxy_px)
+        else:
+            flow = self.flow.compute(self._previous_gray, gray)
         lap("flow")
 
         if index % self.options.detect_every == 0 or flow is None:
