@@ -139,7 +139,7 @@ def main() -> int:
             alone = {part: nearest_alone(decided, part) for part in ("learned_distances", "physics_distances")}
             results["rows"][f"{name} / {label}"] = {**asdict(row), **alone}
             text += (f"| {name} | {label} | {len(chosen)} | {_cell(row.mean_n2_to_n5)} | {_cell(row.pooled)} | "
-                     f"{row.scored_windows}, {row.six_or_more_candidates:.2f} | "
+                     f"{row.scored_pairs}, {row.share_six_or_more_candidates:.2f} | "
                      f"{_cell(alone['learned_distances'])} | {_cell(alone['physics_distances'])} | "
                      f"{row.match_coverage:.3f} | {_cell(row.match_accuracy)} | {row.absent_rides_fooled:.3f} | "
                      f"{row.not_visible_in_view:.3f} | {row.phones_matched} of {row.phones} |\n")

@@ -36,7 +36,8 @@ from vehicle_sdk.perception.detectors import DEFAULT_DETECTOR, create_detector  
 from vehicle_sdk.perception.detectors.recorded import RecordedDetector  # noqa: E402
 from vehicle_sdk.perception.draw import draw_front_end  # noqa: E402
 from vehicle_sdk.perception.features_command import working_size  # noqa: E402
-from vehicle_sdk.perception.flow import DIS_PRESETS, WORKING_SIZE_PX, DenseFlow, DisFlowOptions  # noqa: E402
+from vehicle_sdk.perception.config import FrontEndConfig  # noqa: E402
+from vehicle_sdk.perception.flow import DIS_PRESETS, WORKING_SIZE_PX, DenseFlow  # noqa: E402
 from vehicle_sdk.perception.pipeline import STAGES, FrontEnd, FrontEndOptions  # noqa: E402
 from vehicle_sdk.perception.recording import Recording  # noqa: E402
 from vehicle_sdk.perception.shoulders import create_shoulder_estimator  # noqa: E402
@@ -71,8 +72,8 @@ def window_survival(results: list, window_frames: int) -> float | None:
 def front_end(detector, fps: float, detect_every: int, pose_every: int, args: argparse.Namespace) -> FrontEnd:
     return FrontEnd(detector, create_tracker("bytetrack", frame_rate=fps), create_shoulder_estimator("blazepose"),
                     FrontEndOptions(size_px=args.working_size, detect_every=detect_every, pose_every=pose_every),
-                    flow=DenseFlow(DisFlowOptions(preset=args.flow_preset, scale=args.flow_scale,
-                                                  scale_people_below_px=args.flow_scale_below)))
+                    flow=DenseFlow(FrontEndConfig(flow_preset=args.flow_preset, flow_scale=args.flow_scale,
+                                                  flow_scale_below_px=args.flow_scale_below).flow_options()))
 
 
 def main() -> int:

@@ -73,8 +73,8 @@ class Row:
 
     mean_n2_to_n5: float | None
     pooled: float | None
-    scored_windows: int
-    six_or_more_candidates: float
+    scored_pairs: int
+    share_six_or_more_candidates: float
     match_coverage: float
     match_accuracy: float | None
     absent_rides_fooled: float

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vehicle_sdk.perception.detectors import DEFAULT_DETECTOR, PersonDetector, create_detector
-from vehicle_sdk.perception.flow import DIS_PRESETS, WORKING_SIZE_PX, DenseFlow, DisFlowOptions
+from vehicle_sdk.perception.flow import WORKING_SIZE_PX, DenseFlow, DisFlowOptions
 from vehicle_sdk.perception.pipeline import CAMERA_MOTION, FrontEnd, FrontEndOptions
 from vehicle_sdk.perception.recording import Recording
 from vehicle_sdk.perception.shoulders import KeepShoulders, ShoulderEstimator, create_shoulder_estimator
@@ -68,8 +68,7 @@ class FrontEndConfig:
                                      ("tracker", self.tracker, TRACKERS),
                                      ("tracker_camera_motion", self.tracker_camera_motion,
                                       ("auto", *TRACKER_CAMERA_MOTION)),
-                                     ("camera_motion", self.camera_motion, CAMERA_MOTION),
-                                     ("flow_preset", self.flow_preset, DIS_PRESETS)):
+                                     ("camera_motion", self.camera_motion, CAMERA_MOTION)):
             if value not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {value!r}")
         if self.detect_every < 1 or self.pose_every < 1:
@@ -77,7 +76,7 @@ class FrontEndConfig:
         if len(self.size_px) != 2 or not all(isinstance(v, int) and v >= 16 for v in self.size_px):
             raise ValueError(f"the working size (--working-size) must be whole pixels, at least 16 each way, "
                              f"not {self.size_px!r}")
-        self.flow_options()  # raises for a scale out of range
+        self.flow_options()  # raises for an unknown preset or a scale out of range
 
     def flow_options(self) -> DisFlowOptions:
         """The dense flow's settings."""

@@ -20,13 +20,13 @@ WORKING_SIZE_PX: tuple[int, int] = (691, 389)
 
 DisPreset = Literal["ultrafast", "fast", "medium"]
 
-DIS_PRESETS = ("ultrafast", "fast", "medium")
-"""The DIS presets :class:`DisFlowOptions` takes, fastest first."""
 _DIS_CODES: dict[str, int] = {
     "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
     "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
     "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
 }
+DIS_PRESETS = tuple(_DIS_CODES)
+"""The DIS presets :class:`DisFlowOptions` takes, fastest first."""
 
 
 class FlowError(ValueError):
@@ -79,6 +79,9 @@ class DisFlowOptions:
     :meth:`DenseFlow.compute_around_people`), the rest of the frame at its own size. None: the whole frame."""
 
     def __post_init__(self) -> None:
+        if self.preset not in DIS_PRESETS:
+            raise ValueError(f"unknown DIS preset (--flow-preset) {self.preset!r}; "
+                             f"choose from {', '.join(DIS_PRESETS)}")
         if not (math.isfinite(self.scale) and 1.0 <= self.scale <= 4.0):
             raise ValueError(f"the flow's scale (--flow-scale) must be within 1 to 4, not {self.scale!r}")
         if self.scale_people_below_px is not None and not (self.scale_people_below_px > 0 and self.scale > 1.0):
@@ -120,8 +123,6 @@ class DenseFlow:
 
     def __init__(self, options: DisFlowOptions | None = None) -> None:
         self.options = options or DisFlowOptions()
-        if self.options.preset not in _DIS_CODES:
-            raise ValueError(f"unknown DIS preset {self.options.preset!r}; choose from {', '.join(DIS_PRESETS)}")
         self._dis = self._create()
         # DIS keeps buffers for the image size it last saw: a full frame after a crop re-allocated them (about 70 ms a
         # frame here, against 5 ms for the flow itself), and crops of ever new sizes cost 1-2 ms each against
